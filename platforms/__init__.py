@@ -1,0 +1,1 @@
+"""Board and host descriptions for the timing model (installed as ``vpld_hw.platforms``)."""

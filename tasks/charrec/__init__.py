@@ -1,0 +1,1 @@
+"""charrec task data."""

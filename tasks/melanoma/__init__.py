@@ -1,0 +1,1 @@
+"""melanoma task data."""

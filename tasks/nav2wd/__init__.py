@@ -1,0 +1,1 @@
+"""nav2wd task data."""

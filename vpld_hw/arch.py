@@ -1,0 +1,418 @@
+"""The architecture description of a VPLD: parse, validate, derive.
+
+One :class:`Architecture` is built from a TOML file (or the same data in
+Python) and everything else is derived from it: the software evaluators, the
+CBS layout the hardware holds, the HDL, the register map. Every decision that
+hardware and software must share about the *structure* of a VPLD lives here:
+
+* layer ``l`` has ``layers[l]`` FABs; layer 1 reads the input vector, layer
+  ``l > 1`` reads the outputs of layer ``l - 1``; the last layer's FABs are the
+  outputs (thesis eq. 3.1-3.3);
+* every FAB has ``muxes`` multiplexers then one FE (eq. 3.4 / 3.5);
+* CBS layout: per FAB the mux fields of ``ceil(log2(inputs to the layer))``
+  bits, then the FE field of ``ceil(log2(functions))`` bits (section 3.4);
+* the search space is eq. 4.11: prod over layers of
+  ``inputs ** (muxes * FABs) * functions ** FABs``.
+
+What a field value *means* (including the out-of-range codes a field can hold)
+is defined in :mod:`vpld_hw.cbs`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .errors import VpldError, unknown_key
+from .fe import FETable, get_table, table_from_spec
+
+__all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
+
+DATATYPES = ("digital", "float")
+_VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
+_TOP_KEYS = {"vpld", "thesis"}
+_THESIS_KEYS = {"cbs_bits", "search_space", "reference"}
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
+
+
+def _bits(n: int) -> int:
+    """ceil(log2(n)) for n >= 1: the bits a field needs to select one of n."""
+    return (n - 1).bit_length()
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class CBSField:
+    """One field of the packed CBS: bits ``offset .. offset+width-1``."""
+
+    layer: int  # 0-based
+    fab: int  # 0-based within the layer
+    slot: int  # 0..muxes-1 for a multiplexer, muxes for the FE
+    kind: str  # "mux" | "fe"
+    offset: int
+    width: int
+    limit: int  # valid values are 0 .. limit-1 (inputs to the layer, or functions)
+
+    @property
+    def name(self) -> str:
+        what = f"mux{self.slot}" if self.kind == "mux" else "fe"
+        return f"L{self.layer + 1}.F{self.fab}.{what}"
+
+
+@dataclass(frozen=True, eq=False)
+class Architecture:
+    """A validated VPLD description. Build with :meth:`from_dict`, :meth:`build` or :func:`load`."""
+
+    name: str
+    inputs: int
+    layers: tuple[int, ...]
+    table: FETable
+    datatype: str
+    muxes: int
+    description: str = ""
+    thesis: Mapping[str, Any] = field(default_factory=dict)
+    source: str | None = None
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str | None = None) -> "Architecture":
+        """Validate the data of an architecture file (``{"vpld": {...}, "thesis": {...}}``)."""
+        if not isinstance(data, Mapping):
+            raise VpldError(source=source, field="(top level)", value=data, expected="a table with a [vpld] section")
+        for key in data:
+            if key not in _TOP_KEYS:
+                raise unknown_key(key, _TOP_KEYS, source=source)
+        if "vpld" not in data or not isinstance(data["vpld"], Mapping):
+            raise VpldError("missing [vpld] section", source=source, field="vpld", expected="a [vpld] table")
+        v = data["vpld"]
+        for key in v:
+            if key not in _VPLD_KEYS:
+                raise unknown_key(key, _VPLD_KEYS, source=source, prefix="vpld.")
+
+        def need(key: str) -> Any:
+            if key not in v:
+                raise VpldError("missing key", source=source, field=f"vpld.{key}")
+            return v[key]
+
+        name = need("name")
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise VpldError(
+                source=source,
+                field="vpld.name",
+                value=name,
+                expected="a name of letters, digits, '_', '.', '-' starting with a letter (it names HDL modules)",
+            )
+        inputs = need("inputs")
+        if not _is_int(inputs) or inputs < 1:
+            raise VpldError(source=source, field="vpld.inputs", value=inputs, expected="a positive integer")
+        layers = need("layers")
+        if not isinstance(layers, (list, tuple)) or not layers:
+            raise VpldError(
+                source=source, field="vpld.layers", value=layers, expected="a non-empty list of FABs per layer"
+            )
+        for i, n in enumerate(layers):
+            if not _is_int(n) or n < 1:
+                raise VpldError(
+                    source=source,
+                    field=f"vpld.layers[{i}]",
+                    value=n,
+                    expected=f"a positive integer (the FABs in layer {i + 1})",
+                )
+        spec = need("fe_table")
+        if isinstance(spec, str):
+            table = get_table(spec, source=source, field="vpld.fe_table")
+        elif isinstance(spec, Mapping):
+            table = table_from_spec(spec, name=f"{name}-fe", source=source, prefix="vpld.fe_table.")
+        else:
+            raise VpldError(
+                source=source,
+                field="vpld.fe_table",
+                value=spec,
+                expected="a built-in table name or an inline table {functions = [...]}",
+            )
+        datatype = v.get("datatype", table.datatype)
+        if datatype not in DATATYPES:
+            hint = " (fixed-point is not implemented yet)" if datatype in ("fixed", "fixed-point") else ""
+            raise VpldError(
+                source=source, field="vpld.datatype", value=datatype, expected="'digital' or 'float'" + hint
+            )
+        if datatype != table.datatype:
+            raise VpldError(
+                f"FE table {table.name!r} is {table.datatype}",
+                source=source,
+                field="vpld.datatype",
+                value=datatype,
+                expected=f"{table.datatype!r} or a {datatype} FE table",
+            )
+        muxes = v.get("muxes", table.arity)
+        if not _is_int(muxes) or muxes != table.arity:
+            raise VpldError(
+                source=source,
+                field="vpld.muxes",
+                value=muxes,
+                expected=f"{table.arity}, the arity of FE table {table.name!r} (one multiplexer per variable)",
+            )
+        description = v.get("description", "")
+        if not isinstance(description, str):
+            raise VpldError(source=source, field="vpld.description", value=description, expected="a string")
+        thesis = data.get("thesis", {})
+        if not isinstance(thesis, Mapping):
+            raise VpldError(source=source, field="thesis", value=thesis, expected="a table")
+        for key in thesis:
+            if key not in _THESIS_KEYS:
+                raise unknown_key(key, _THESIS_KEYS, source=source, prefix="thesis.")
+        return cls(
+            name=name,
+            inputs=inputs,
+            layers=tuple(layers),
+            table=table,
+            datatype=datatype,
+            muxes=muxes,
+            description=description,
+            thesis=dict(thesis),
+            source=source,
+        )
+
+    @classmethod
+    def build(
+        cls,
+        name: str,
+        inputs: int,
+        layers: Sequence[int],
+        fe_table: str | Mapping[str, Any],
+        *,
+        datatype: str | None = None,
+        muxes: int | None = None,
+        description: str = "",
+    ) -> "Architecture":
+        """The same thing as a TOML file, built in Python (same validation)."""
+        v: dict[str, Any] = {"name": name, "inputs": inputs, "layers": list(layers), "fe_table": fe_table}
+        if datatype is not None:
+            v["datatype"] = datatype
+        if muxes is not None:
+            v["muxes"] = muxes
+        if description:
+            v["description"] = description
+        return cls.from_dict({"vpld": v}, source="<python>")
+
+    # ------------------------------------------------------------------ derived structure
+
+    @property
+    def outputs(self) -> int:
+        return self.layers[-1]
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.layers)
+
+    @property
+    def n_fabs(self) -> int:
+        return sum(self.layers)
+
+    @cached_property
+    def layer_inputs(self) -> tuple[int, ...]:
+        """Signals each layer's multiplexers choose from."""
+        return (self.inputs,) + self.layers[:-1]
+
+    @cached_property
+    def layer_start(self) -> tuple[int, ...]:
+        """Index of each layer's first FAB in the flat FAB order; the last entry is n_fabs."""
+        return tuple(int(x) for x in np.concatenate([[0], np.cumsum(self.layers)]))
+
+    @cached_property
+    def mux_bits(self) -> tuple[int, ...]:
+        return tuple(_bits(n) for n in self.layer_inputs)
+
+    @property
+    def fe_bits(self) -> int:
+        return _bits(self.table.size)
+
+    @cached_property
+    def fab_bits(self) -> tuple[int, ...]:
+        return tuple(self.muxes * m + self.fe_bits for m in self.mux_bits)
+
+    @cached_property
+    def cbs_bits(self) -> int:
+        return sum(n * b for n, b in zip(self.layers, self.fab_bits))
+
+    @cached_property
+    def search_space_log10(self) -> float:
+        """log10 of thesis eq. 4.11."""
+        return sum(
+            n * (self.muxes * math.log10(q) + math.log10(self.table.size))
+            for n, q in zip(self.layers, self.layer_inputs)
+        )
+
+    @property
+    def search_space(self) -> str:
+        """Eq. 4.11 in scientific notation, e.g. ``'1.30e53'``."""
+        exp = math.floor(self.search_space_log10)
+        return f"{10 ** (self.search_space_log10 - exp):.2f}e{exp}"
+
+    @cached_property
+    def fields(self) -> tuple[CBSField, ...]:
+        """Every CBS field in packing order (bit 0 is the first field's LSB)."""
+        out = []
+        offset = 0
+        for layer, (n, q, mb) in enumerate(zip(self.layers, self.layer_inputs, self.mux_bits)):
+            for fab in range(n):
+                for slot in range(self.muxes):
+                    out.append(CBSField(layer, fab, slot, "mux", offset, mb, q))
+                    offset += mb
+                out.append(CBSField(layer, fab, self.muxes, "fe", offset, self.fe_bits, self.table.size))
+                offset += self.fe_bits
+        assert offset == self.cbs_bits
+        return tuple(out)
+
+    def _field_array(self, attr: str) -> np.ndarray:
+        a = np.array([getattr(f, attr) for f in self.fields], dtype=np.int64)
+        a = a.reshape(self.n_fabs, self.muxes + 1)
+        a.setflags(write=False)
+        return a
+
+    @cached_property
+    def field_offsets(self) -> np.ndarray:
+        """[n_fabs, muxes+1] bit offset of each field in the packed CBS."""
+        return self._field_array("offset")
+
+    @cached_property
+    def field_widths(self) -> np.ndarray:
+        return self._field_array("width")
+
+    @cached_property
+    def field_capacity(self) -> np.ndarray:
+        """[n_fabs, muxes+1] number of values each field can hold (``2**width``)."""
+        a = np.left_shift(1, self.field_widths)
+        a.setflags(write=False)
+        return a
+
+    @cached_property
+    def field_limits(self) -> np.ndarray:
+        """[n_fabs, muxes+1] number of meaningful values of each field."""
+        return self._field_array("limit")
+
+    # ------------------------------------------------------------------ identity
+
+    def canonical(self) -> dict:
+        """The semantic content: what the hash covers (not the name or description)."""
+        return {
+            "inputs": self.inputs,
+            "layers": list(self.layers),
+            "muxes": self.muxes,
+            "datatype": self.datatype,
+            "fe": self.table.canonical(),
+        }
+
+    @cached_property
+    def hash(self) -> str:
+        """sha256 of :meth:`canonical`; hardware ID registers carry its first 32 bits."""
+        blob = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    @property
+    def hash32(self) -> int:
+        return int(self.hash[:8], 16)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Architecture) and self.hash == other.hash and self.name == other.name
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.hash))
+
+    def __repr__(self) -> str:
+        return (
+            f"Architecture({self.name!r}, inputs={self.inputs}, layers={list(self.layers)}, "
+            f"fe_table={self.table.name!r}, datatype={self.datatype!r})"
+        )
+
+    def summary(self) -> dict:
+        """What ``vpld-hw arch show --json`` prints."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "inputs": self.inputs,
+            "outputs": self.outputs,
+            "layers": list(self.layers),
+            "datatype": self.datatype,
+            "fe_table": self.table.name,
+            "functions": self.table.size,
+            "muxes": self.muxes,
+            "field_widths": [
+                {
+                    "layer": i + 1,
+                    "fabs": n,
+                    "inputs": q,
+                    "mux_bits": mb,
+                    "fe_bits": self.fe_bits,
+                    "fab_bits": fb,
+                }
+                for i, (n, q, mb, fb) in enumerate(zip(self.layers, self.layer_inputs, self.mux_bits, self.fab_bits))
+            ],
+            "cbs_bits": self.cbs_bits,
+            "search_space_log10": self.search_space_log10,
+            "search_space": self.search_space,
+            "hash": self.hash,
+            "source": self.source,
+        }
+
+
+# ---------------------------------------------------------------------- files
+
+
+def load(path: str | Path) -> Architecture:
+    """Load an architecture TOML file."""
+    src = str(path)
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise VpldError("no such file", source=src) from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise VpldError(f"cannot read: {err}", source=src) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise VpldError(f"invalid TOML: {err}", source=src) from None
+    return Architecture.from_dict(data, source=src)
+
+
+def shipped() -> dict[str, Path]:
+    """The architectures shipped under ``tasks/``, by name."""
+    from .resources import task_dir
+
+    out: dict[str, Path] = {}
+    for path in sorted(task_dir().rglob("*.toml")):
+        if path.parent.name == "arch":
+            out[path.stem] = path
+    return out
+
+
+def resolve(ref: str | Path | Architecture) -> Architecture:
+    """An Architecture from a file path or the name of a shipped architecture."""
+    if isinstance(ref, Architecture):
+        return ref
+    p = Path(ref)
+    if p.suffix == ".toml" or p.exists():
+        return load(p)
+    known = shipped()
+    if str(ref) in known:
+        return load(known[str(ref)])
+    raise VpldError(
+        "no such file or shipped architecture",
+        field="architecture",
+        value=str(ref),
+        expected="a .toml file or one of " + ", ".join(known),
+    )

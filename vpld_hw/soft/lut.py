@@ -1,0 +1,129 @@
+"""Branch-free D-VPLD kernels: every FE of up to four variables as its truth table.
+
+A FE of four variables is a 16-bit truth table (bit m is f at A=m&1, B=(m>>1)&1,
+C=(m>>2)&1, D=(m>>3)&1; see :func:`vpld_hw.fe.truth_table`). On bit-parallel
+words it is evaluated as a Shannon multiplexer tree: the 16 table bits as
+all-zero/all-one masks, then 8 muxes on A, 4 on B, 2 on C, 1 on D. That costs
+~45 bitwise operations and no branch, where a ``switch`` over the functions
+mispredicts on nearly every FAB of a random population (measured: the switch
+kernel ran 2.8x slower on random FE codes than on a constant one).
+
+These kernels are the same for every digital table of arity <= 4: the table
+arrives as data. Codes without a function have an all-zero truth table, which
+is exactly the out-of-range rule of vpld_hw.cbs. Tables of smaller arity are
+widened to four variables; their missing multiplexers read the constant-0 row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..fe import FETable
+
+__all__ = ["LUT_ARITY", "lut_tables", "run_words_lut", "run_one_lut", "unit_program"]
+
+LUT_ARITY = 4
+
+
+def lut_tables(table: FETable, fe_bits: int) -> tuple[np.ndarray, np.ndarray]:
+    """(tt [2**fe_bits] uint16, masks [2**fe_bits, 16] uint64) for ``table`` widened to 4 variables."""
+    codes = 1 << fe_bits
+    tt = np.zeros(codes, dtype=np.uint16)
+    for lam, bits in enumerate(table.truth_tables()):
+        wide = 0
+        for m in range(16):
+            low = m & ((1 << table.arity) - 1)  # variables past the arity do not matter
+            wide |= ((bits >> low) & 1) << m
+        tt[lam] = wide
+    masks = np.zeros((codes, 16), dtype=np.uint64)
+    for m in range(16):
+        masks[:, m] = np.where((tt >> m) & 1, np.uint64(0xFFFFFFFFFFFFFFFF), np.uint64(0))
+    return tt, masks
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _mux_tree(t, a, b, c, d):
+    na = ~a
+    g0 = (t[0] & na) | (t[1] & a)
+    g1 = (t[2] & na) | (t[3] & a)
+    g2 = (t[4] & na) | (t[5] & a)
+    g3 = (t[6] & na) | (t[7] & a)
+    g4 = (t[8] & na) | (t[9] & a)
+    g5 = (t[10] & na) | (t[11] & a)
+    g6 = (t[12] & na) | (t[13] & a)
+    g7 = (t[14] & na) | (t[15] & a)
+    nb = ~b
+    h0 = (g0 & nb) | (g1 & b)
+    h1 = (g2 & nb) | (g3 & b)
+    h2 = (g4 & nb) | (g5 & b)
+    h3 = (g6 & nb) | (g7 & b)
+    nc = ~c
+    i0 = (h0 & nc) | (h1 & c)
+    i1 = (h2 & nc) | (h3 & c)
+    return (i0 & ~d) | (i1 & d)
+
+
+@njit(cache=True, nogil=True)
+def run_words_lut(cfg, fab_src, masks, x_rows, out):
+    """cfg [P, F, k+1], fab_src [F, 2], masks [codes, 16], x_rows [n_in, W] -> out [P, n_out, W]."""
+    P = cfg.shape[0]
+    NF = cfg.shape[1]
+    k = cfg.shape[2] - 1
+    n_in = x_rows.shape[0]
+    W = x_rows.shape[1]
+    n_out = out.shape[1]
+    sig = np.zeros((1 + n_in + NF, W), dtype=np.uint64)
+    sig[1 : 1 + n_in, :] = x_rows
+    first = 1 + n_in + NF - n_out
+    r = np.zeros(4, dtype=np.int64)
+    for p in range(P):
+        for f in range(NF):
+            base = fab_src[f, 0]
+            n = fab_src[f, 1]
+            for j in range(k):
+                s = cfg[p, f, j]
+                r[j] = base + s if s >= 0 and s < n else 0
+            t = masks[cfg[p, f, k]]
+            o = 1 + n_in + f
+            for w in range(W):
+                sig[o, w] = _mux_tree(t, sig[r[0], w], sig[r[1], w], sig[r[2], w], sig[r[3], w])
+        for j in range(n_out):
+            for w in range(W):
+                out[p, j, w] = sig[first + j, w]
+
+
+def unit_program(cfg: np.ndarray, fab_src: np.ndarray, tt: np.ndarray) -> np.ndarray:
+    """Resolve one configuration into [F, 5] int32: the four signal rows each FAB reads
+    (out-of-range selections already mapped to the constant-0 row 0) and its truth table.
+
+    Done once per configuration, so the per-vector kernel is four loads, a shift and a mask.
+    """
+    nf, k1 = cfg.shape
+    prog = np.zeros((nf, LUT_ARITY + 1), dtype=np.int32)
+    for j in range(k1 - 1):
+        s = cfg[:, j].astype(np.int64)
+        ok = (s >= 0) & (s < fab_src[:, 1])
+        prog[:, j] = np.where(ok, fab_src[:, 0] + s, 0)
+    prog[:, LUT_ARITY] = tt[cfg[:, k1 - 1]]
+    return prog
+
+
+@njit(cache=True, nogil=True)
+def run_one_lut(prog, x, sig, out):
+    """One resolved configuration prog [F, 5] on one input vector x [n_in] -> out [n_out] (uint8).
+
+    sig is caller-owned scratch of 1 + n_in + F bytes; row 0 stays 0.
+    """
+    NF = prog.shape[0]
+    n_in = x.shape[0]
+    n_out = out.shape[0]
+    sig[0] = 0
+    for i in range(n_in):
+        sig[1 + i] = 1 if x[i] != 0 else 0
+    for f in range(NF):
+        m = sig[prog[f, 0]] | (sig[prog[f, 1]] << 1) | (sig[prog[f, 2]] << 2) | (sig[prog[f, 3]] << 3)
+        sig[1 + n_in + f] = (prog[f, 4] >> m) & 1
+    first = 1 + n_in + NF - n_out
+    for j in range(n_out):
+        out[j] = sig[first + j]
