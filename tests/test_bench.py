@@ -15,7 +15,8 @@ def test_bench_soft_quick_report():
     assert set(r["targets"]) == {
         "dvpld_fab_samples_per_s",
         "fvpld_fab_samples_per_s",
-        "speedup_over_baseline",
+        "dvpld_speedup_over_baseline",
+        "fvpld_speedup_over_baseline",
         "hexapod_unit_us_per_eval",
     }
     for t in r["targets"].values():

@@ -11,7 +11,6 @@ from vpld_hw.arch import Architecture, resolve
 from vpld_hw.cbs import CBS, random_population
 from vpld_hw.errors import VpldError
 from vpld_hw.soft import ReferenceVPLD, compile, pack_samples, unpack_samples
-from vpld_hw.soft.vpld import LUT_MAX_WORDS
 
 DIGITAL = ["logic32", "logic21", "logic31"]
 FLOAT = ["arith21-clamp2", "arith21-relu", "arith21-sigmoid"]
@@ -72,10 +71,10 @@ def test_both_digital_kernels_agree_on_packed_words():
     soft = compile(arch)
     rng = np.random.default_rng(5)
     configs = raw_population(arch, 20, rng)
-    rows = pack_samples(inputs_for(arch, 64 * LUT_MAX_WORDS, rng))
+    rows = pack_samples(inputs_for(arch, 64, rng))  # one word: the truth-table kernel
     lut = soft.evaluate_words(configs, rows)
     switch = np.empty_like(lut)
-    soft._kernels.run_words(configs, soft.fab_src, rows, switch)
+    soft._kernels.run_words(configs, soft.fab_src, soft.layer_start, rows, switch)
     np.testing.assert_array_equal(lut, switch)
 
 

@@ -72,22 +72,36 @@ def _describe(arch: Architecture, fab: int, slot: int) -> tuple[int, int, str]:
 
 @njit(cache=True, nogil=True)
 def _scan(flat, limit):
-    """Index (p, fab, slot) of the first value outside 0..limit-1, or (-1, -1, -1)."""
-    for p in range(flat.shape[0]):
-        for f in range(flat.shape[1]):
-            for s in range(flat.shape[2]):
-                v = flat[p, f, s]
-                if v < 0 or v >= limit[f, s]:
-                    return p, f, s
-    return -1, -1, -1
+    """First (p, i) with flat[p, i] outside 0..limit[i]-1, or (-1, -1).
+
+    flat [P, n] int32 and limit [n] int32 are contiguous rows, so the branch-free
+    pass (an unsigned compare catches negatives too) vectorises; the failing
+    element is located only when a configuration has one.
+    """
+    P, n = flat.shape
+    for p in range(P):
+        bad = 0
+        for i in range(n):
+            bad |= np.uint32(flat[p, i]) >= np.uint32(limit[i])
+        if bad:
+            for i in range(n):
+                if np.uint32(flat[p, i]) >= np.uint32(limit[i]):
+                    return p, i
+    return -1, -1
 
 
 def _first_bad(arch: Architecture, flat: np.ndarray, strict: bool) -> tuple[int, int, int, str] | None:
     """(config, fab, slot, expected) of the first field out of range in ``flat`` [P, F, k+1]."""
     limit = arch.field_limits if strict else arch.field_capacity
-    p, fab, slot = _scan(flat, limit)
+    k = arch.muxes + 1
+    values = flat.reshape(flat.shape[0], -1)
+    if values.dtype != np.int32 or not values.flags.c_contiguous:
+        # anything past int32 is out of range for every field anyway
+        values = np.clip(values.astype(np.int64), -1, np.iinfo(np.int32).max).astype(np.int32)
+    p, i = _scan(values, np.ascontiguousarray(limit.reshape(-1), dtype=np.int32))
     if p < 0:
         return None
+    fab, slot = divmod(int(i), k)
     expected = f"0..{int(limit[fab, slot]) - 1}"
     if not strict:
         expected += f" (what a {int(arch.field_widths[fab, slot])}-bit field holds)"

@@ -5,8 +5,11 @@ C=(m>>2)&1, D=(m>>3)&1; see :func:`vpld_hw.fe.truth_table`). On bit-parallel
 words it is evaluated as a Shannon multiplexer tree: the 16 table bits as
 all-zero/all-one masks, then 8 muxes on A, 4 on B, 2 on C, 1 on D. That costs
 ~45 bitwise operations and no branch, where a ``switch`` over the functions
-mispredicts on nearly every FAB of a random population (measured: the switch
-kernel ran 2.8x slower on random FE codes than on a constant one).
+in FAB order mispredicts on nearly every FAB of a random population (measured:
+2.8x slower on random FE codes than on a constant one). With one word per
+signal (<= 64 samples: a GA population scored on a small data set, all 26
+letters of the character task) this is the fastest kernel; with more words the
+generated kernel of vpld_hw.soft.codegen is, since one dispatch serves them all.
 
 These kernels are the same for every digital table of arity <= 4: the table
 arrives as data. Codes without a function have an all-zero truth table, which
@@ -21,7 +24,7 @@ from numba import njit
 
 from ..fe import FETable
 
-__all__ = ["LUT_ARITY", "lut_tables", "run_words_lut", "run_one_lut", "unit_program"]
+__all__ = ["LUT_ARITY", "lut_tables", "run_one_lut", "run_words_lut", "unit_program"]
 
 LUT_ARITY = 4
 
@@ -43,16 +46,17 @@ def lut_tables(table: FETable, fe_bits: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _mux_tree(t, a, b, c, d):
+def _mux_tree(t, lam, a, b, c, d):
+    """Truth table ``t[lam]`` (16 all-0/all-1 masks) applied to the words a, b, c, d."""
     na = ~a
-    g0 = (t[0] & na) | (t[1] & a)
-    g1 = (t[2] & na) | (t[3] & a)
-    g2 = (t[4] & na) | (t[5] & a)
-    g3 = (t[6] & na) | (t[7] & a)
-    g4 = (t[8] & na) | (t[9] & a)
-    g5 = (t[10] & na) | (t[11] & a)
-    g6 = (t[12] & na) | (t[13] & a)
-    g7 = (t[14] & na) | (t[15] & a)
+    g0 = (t[lam, 0] & na) | (t[lam, 1] & a)
+    g1 = (t[lam, 2] & na) | (t[lam, 3] & a)
+    g2 = (t[lam, 4] & na) | (t[lam, 5] & a)
+    g3 = (t[lam, 6] & na) | (t[lam, 7] & a)
+    g4 = (t[lam, 8] & na) | (t[lam, 9] & a)
+    g5 = (t[lam, 10] & na) | (t[lam, 11] & a)
+    g6 = (t[lam, 12] & na) | (t[lam, 13] & a)
+    g7 = (t[lam, 14] & na) | (t[lam, 15] & a)
     nb = ~b
     h0 = (g0 & nb) | (g1 & b)
     h1 = (g2 & nb) | (g3 & b)
@@ -64,33 +68,40 @@ def _mux_tree(t, a, b, c, d):
     return (i0 & ~d) | (i1 & d)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _row(cfg, p, f, j, k, base, n):
+    """Signal row of mux j (0, the constant-0 row, when out of range or past the FAB's muxes)."""
+    if j >= k:
+        return 0
+    s = cfg[p, f, j]
+    return base + s if s >= 0 and s < n else 0
+
+
 @njit(cache=True, nogil=True)
-def run_words_lut(cfg, fab_src, masks, x_rows, out):
-    """cfg [P, F, k+1], fab_src [F, 2], masks [codes, 16], x_rows [n_in, W] -> out [P, n_out, W]."""
+def run_words_lut(cfg, fab_src, masks, x_words, out):
+    """One word per signal (<= 64 samples).
+
+    cfg [P, F, k+1] int32, fab_src [F, 2], masks [codes, 16], x_words [n_in] uint64 -> out [P, n_out] uint64.
+    """
     P = cfg.shape[0]
     NF = cfg.shape[1]
     k = cfg.shape[2] - 1
-    n_in = x_rows.shape[0]
-    W = x_rows.shape[1]
+    n_in = x_words.shape[0]
     n_out = out.shape[1]
-    sig = np.zeros((1 + n_in + NF, W), dtype=np.uint64)
-    sig[1 : 1 + n_in, :] = x_rows
+    sig = np.zeros(1 + n_in + NF, dtype=np.uint64)
+    sig[1 : 1 + n_in] = x_words
     first = 1 + n_in + NF - n_out
-    r = np.zeros(4, dtype=np.int64)
     for p in range(P):
         for f in range(NF):
             base = fab_src[f, 0]
             n = fab_src[f, 1]
-            for j in range(k):
-                s = cfg[p, f, j]
-                r[j] = base + s if s >= 0 and s < n else 0
-            t = masks[cfg[p, f, k]]
-            o = 1 + n_in + f
-            for w in range(W):
-                sig[o, w] = _mux_tree(t, sig[r[0], w], sig[r[1], w], sig[r[2], w], sig[r[3], w])
+            a = sig[_row(cfg, p, f, 0, k, base, n)]
+            b = sig[_row(cfg, p, f, 1, k, base, n)]
+            c = sig[_row(cfg, p, f, 2, k, base, n)]
+            d = sig[_row(cfg, p, f, 3, k, base, n)]
+            sig[1 + n_in + f] = _mux_tree(masks, cfg[p, f, k], a, b, c, d)
         for j in range(n_out):
-            for w in range(W):
-                out[p, j, w] = sig[first + j, w]
+            out[p, j] = sig[first + j]
 
 
 def unit_program(cfg: np.ndarray, fab_src: np.ndarray, tt: np.ndarray) -> np.ndarray:

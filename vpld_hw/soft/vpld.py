@@ -16,12 +16,6 @@ from .lut import LUT_ARITY, lut_tables, run_one_lut, run_words_lut, unit_program
 
 __all__ = ["SoftVPLD", "compile", "fab_sources"]
 
-# Measured on charrec-d-52-78, 100 random configurations (see lut.py): the
-# branch-free truth-table kernel wins at one word per signal (<= 64 samples),
-# the generated switch kernel from two words on, where one branch per FAB is
-# shared by all the words.
-LUT_MAX_WORDS = 1
-
 
 def fab_sources(arch: Architecture) -> np.ndarray:
     """[n_fabs, 2] int32: first signal row and signal count each FAB's muxes choose from.
@@ -50,6 +44,7 @@ class SoftVPLD:
     def __init__(self, arch: Architecture, dtype: Any = None) -> None:
         self.arch = arch
         self.fab_src = fab_sources(arch)
+        self.layer_start = np.array(arch.layer_start, dtype=np.int64)
         self._lut: tuple[np.ndarray, np.ndarray] | None = None
         if arch.datatype == "digital":
             if dtype not in (None, np.uint8):
@@ -93,9 +88,10 @@ class SoftVPLD:
         n = x.shape[0]
         if self.arch.datatype == "digital":
             return unpack_samples(self.evaluate_words(cfg, pack_samples(x)), n)
-        out = np.empty((cfg.shape[0], self.arch.outputs, n), dtype=self.dtype)
-        getattr(self._kernels, f"run_f{self.dtype.itemsize * 8}")(cfg, self.fab_src, np.ascontiguousarray(x.T), out)
-        return np.ascontiguousarray(out.transpose(0, 2, 1))
+        out = np.empty((cfg.shape[0], n, self.arch.outputs), dtype=self.dtype)
+        kernel = getattr(self._kernels, f"run_f{self.dtype.itemsize * 8}")
+        kernel(cfg, self.fab_src, self.layer_start, np.ascontiguousarray(x.T), out)
+        return out
 
     def evaluate_words(self, cfg: np.ndarray, x_rows: np.ndarray) -> np.ndarray:
         """Digital, unchecked: cfg [P, n_fabs, muxes+1] int32, packed inputs [inputs, W] uint64
@@ -104,10 +100,13 @@ class SoftVPLD:
         For tasks that score outputs with bit operations and never unpack them.
         """
         out = np.empty((cfg.shape[0], self.arch.outputs, x_rows.shape[1]), dtype=np.uint64)
-        if self._lut is not None and x_rows.shape[1] <= LUT_MAX_WORDS:
-            run_words_lut(cfg, self.fab_src, self._lut[1], x_rows, out)
+        # Measured on charrec-d-52-78 with 100 random configurations: the branch-free
+        # truth-table kernel wins at one word per signal (<= 64 samples); from two
+        # words on, the generated kernel wins (one dispatch per FAB serves every word).
+        if self._lut is not None and x_rows.shape[1] == 1:
+            run_words_lut(cfg, self.fab_src, self._lut[1], x_rows[:, 0].copy(), out[:, :, 0])
         else:
-            self._kernels.run_words(cfg, self.fab_src, x_rows, out)
+            self._kernels.run_words(cfg, self.fab_src, self.layer_start, x_rows, out)
         return out
 
     # ------------------------------------------------------------------ one vector
