@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit
 
 from .arch import Architecture
-from .errors import VpldError
+from .errors import VpldError, unknown_key
 
 __all__ = [
     "CBS",
@@ -220,11 +220,7 @@ class CBS:
     def from_json(cls, arch: Architecture, data: Any, *, strict: bool = True, source: str | None = None) -> "CBS":
         if not isinstance(data, dict):
             raise VpldError(source=source, field="(top level)", value=type(data).__name__, expected='{"layers": [...]}')
-        for key in data:
-            if key not in _CBS_KEYS:
-                raise VpldError(
-                    "unknown key", source=source, field=key, expected="one of " + ", ".join(sorted(_CBS_KEYS))
-                )
+        _check_keys(data, _CBS_KEYS, source)
         if "layers" not in data:
             raise VpldError("missing key", source=source, field="layers", expected='{"layers": [[[m0, ..., fe], ...], ...]}')
         _check_arch_hash(arch, data, source)
@@ -306,9 +302,7 @@ class CBS:
     ) -> "CBS":
         if not isinstance(data, dict):
             raise VpldError(source=source, field="(top level)", value=type(data).__name__, expected="a packed CBS object")
-        for key in data:
-            if key not in _PACKED_KEYS:
-                raise VpldError("unknown key", source=source, field=key, expected="one of " + ", ".join(sorted(_PACKED_KEYS)))
+        _check_keys(data, _PACKED_KEYS, source)
         if data.get("format") != PACKED_FORMAT:
             raise VpldError(source=source, field="format", value=data.get("format"), expected=repr(PACKED_FORMAT))
         _check_arch_hash(arch, data, source)
@@ -320,6 +314,12 @@ class CBS:
         except (TypeError, ValueError):
             raise VpldError(source=source, field="hex", value=text, expected="a hexadecimal string") from None
         return cls.unpack(arch, value, strict=strict, source=source)
+
+
+def _check_keys(data: dict, allowed: set[str], source: str | None) -> None:
+    for key in data:
+        if key not in allowed:
+            raise unknown_key(key, allowed, source=source)
 
 
 def _check_arch_hash(arch: Architecture, data: dict, source: str | None) -> None:

@@ -230,25 +230,19 @@ def cmd_random_cbs(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_cbs_pack(args: argparse.Namespace) -> int:
+def cmd_cbs_convert(args: argparse.Namespace) -> int:
+    """``cbs pack`` (array form -> packed) and ``cbs unpack`` (packed -> array form)."""
     from . import cbs as cbs_mod
     from .arch import resolve
 
     arch = resolve(args.arch)
     out_path = _out_path(args.out, "--out")
-    config = cbs_mod.load(arch, args.cbs, strict=not args.raw)
-    _write_text(out_path, _dump(config.to_packed_json()))
-    return 0
-
-
-def cmd_cbs_unpack(args: argparse.Namespace) -> int:
-    from . import cbs as cbs_mod
-    from .arch import resolve
-
-    arch = resolve(args.arch)
-    out_path = _out_path(args.out, "--out")
-    config = cbs_mod.load_packed(arch, args.packed, strict=not args.raw)
-    _write_text(out_path, _dump(config.to_json()))
+    if args.to_packed:
+        config = cbs_mod.load(arch, args.src, strict=not args.raw)
+        data = config.to_packed_json()
+    else:
+        data = cbs_mod.load_packed(arch, args.src, strict=not args.raw).to_json()
+    _write_text(out_path, _dump(data))
     return 0
 
 
@@ -349,18 +343,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("cbs", help="convert CBS files between the array and the packed form")
     csub = c.add_subparsers(dest="cbs_command", required=True, parser_class=_Parser)
-    s = csub.add_parser("pack", help="array form -> packed form")
-    s.add_argument("arch", help=arch_help)
-    s.add_argument("cbs", help="CBS JSON file (array form)")
-    s.add_argument("--out", required=True, help="packed CBS JSON file to write")
-    s.add_argument("--raw", action="store_true", help="accept out-of-range codes that fit their field")
-    s.set_defaults(func=cmd_cbs_pack)
-    s = csub.add_parser("unpack", help="packed form -> array form")
-    s.add_argument("arch", help=arch_help)
-    s.add_argument("packed", help="packed CBS JSON file")
-    s.add_argument("--out", required=True, help="CBS JSON file (array form) to write")
-    s.add_argument("--raw", action="store_true", help="accept out-of-range codes that fit their field")
-    s.set_defaults(func=cmd_cbs_unpack)
+    for name, to_packed, src_help, out_help in (
+        ("pack", True, "CBS JSON file (array form)", "packed CBS JSON file to write"),
+        ("unpack", False, "packed CBS JSON file", "CBS JSON file (array form) to write"),
+    ):
+        s = csub.add_parser(name, help=("array form -> packed form" if to_packed else "packed form -> array form"))
+        s.add_argument("arch", help=arch_help)
+        s.add_argument("src", metavar="CBS", help=src_help)
+        s.add_argument("--out", required=True, help=out_help)
+        s.add_argument("--raw", action="store_true", help="accept out-of-range codes that fit their field")
+        s.set_defaults(func=cmd_cbs_convert, to_packed=to_packed)
 
     b = sub.add_parser("bench", help="benchmarks (JSON reports, ratios measured in one run)")
     bsub = b.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
