@@ -116,6 +116,9 @@ def cmd_arch_show(args: argparse.Namespace) -> int:
     con.print(t)
     con.print(f"CBS bits: {arch.cbs_bits}   search space: {arch.search_space} (log10 {arch.search_space_log10:.3f})")
     con.print(f"hash: {arch.hash}")
+    if arch.thesis:
+        figures = ", ".join(f"{k} {v}" for k, v in arch.thesis.items() if k != "reference")
+        con.print(f"thesis ({arch.thesis.get('reference', '')}): {figures or '-'}")
     return 0
 
 
