@@ -35,18 +35,6 @@ def _unpack(words, n, y):
                 y[p, i, j] = np.uint8((words[p, j, w] >> b) & np.uint64(1))
 
 
-@njit(cache=True, nogil=True)
-def _unpack1(words, n, y):
-    # one word per signal (<= 64 samples): words [P, m] is contiguous, so the
-    # inner loop is a vectorisable shift-and-mask
-    P, m = words.shape
-    for p in range(P):
-        for i in range(n):
-            b = np.uint64(i)
-            for j in range(m):
-                y[p, i, j] = np.uint8((words[p, j] >> b) & np.uint64(1))
-
-
 def pack_samples(x: np.ndarray) -> np.ndarray:
     """[N, m] of 0/1 -> [m, W] uint64 rows."""
     rows = np.zeros((x.shape[1], words_for(x.shape[0])), dtype=np.uint64)
@@ -57,8 +45,5 @@ def pack_samples(x: np.ndarray) -> np.ndarray:
 def unpack_samples(words: np.ndarray, n: int) -> np.ndarray:
     """[P, m, W] uint64 -> [P, n, m] uint8 of 0/1."""
     y = np.empty((words.shape[0], n, words.shape[1]), dtype=np.uint8)
-    if words.shape[2] == 1 and words.flags.c_contiguous:
-        _unpack1(words.reshape(words.shape[0], words.shape[1]), n, y)
-    else:
-        _unpack(words, n, y)
+    _unpack(words, n, y)
     return y
