@@ -8,6 +8,7 @@ its outputs atomically, and reports bad input as one line
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -303,6 +304,11 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- parser
 
 
+# Modules that add `evolve <task>` / `validate <task>` / `bench <task>` commands
+# through add_commands(groups, arch_help); a new task appends its module here.
+TASK_CLIS = ("cli_evolve",)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse's convention)
         self.print_usage(sys.stderr)
@@ -382,10 +388,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_doctor)
 
     # Each area registers its own commands (one module each, so they grow apart).
-    from . import cli_evolve, cli_gen
+    from . import cli_gen
 
     cli_gen.add_commands(sub, bsub, arch_help)
-    cli_evolve.add_commands(sub, bsub, arch_help)
+    e = sub.add_parser("evolve", help="evolve a task's controllers (repeated seeded runs, results.json + plots)")
+    v = sub.add_parser("validate", help="check an evolved controller (full robot, test arena, test set)")
+    groups = {
+        "top": sub,
+        "bench": bsub,
+        "evolve": e.add_subparsers(dest="task", required=True, metavar="TASK", parser_class=_Parser),
+        "validate": v.add_subparsers(dest="task", required=True, metavar="TASK", parser_class=_Parser),
+    }
+    for name in TASK_CLIS:
+        importlib.import_module(f"{__package__}.{name}").add_commands(groups, arch_help)
     return p
 
 

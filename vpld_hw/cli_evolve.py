@@ -15,9 +15,6 @@ from pathlib import Path
 
 from .errors import VpldError
 
-TASKS = ("hexapod",)
-
-
 def _hidden(text: str) -> tuple[int, ...]:
     try:
         h = tuple(int(t) for t in text.split("-"))
@@ -160,12 +157,15 @@ def cmd_bench_hexapod(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- parser
 
 
-def add_commands(sub: argparse._SubParsersAction, bench_sub: argparse._SubParsersAction, arch_help: str) -> None:
-    """Register the evolution subcommands on the top-level and the `bench` parsers."""
+def add_commands(groups: dict, arch_help: str) -> None:
+    """Register the hexapod's `evolve`, `validate` and `bench` subcommands.
+
+    ``groups`` maps "evolve", "validate", "bench" (and "top") to argparse
+    sub-parser groups; every task module adds its own ``<verb> <task>`` parser.
+    """
     from .cli import _seed, positive
 
-    e = sub.add_parser("evolve", help="evolve a task's controllers (repeated seeded runs, results.json + plots)")
-    e.add_argument("task", choices=TASKS)
+    e = groups["evolve"].add_parser("hexapod", help="hexapod gait: ground and air phases (thesis 4.1)")
     e.add_argument("--controller", required=True, choices=("vpld", "ann"))
     e.add_argument("--arch", help="VPLD architecture: 5-5, 10-5, 20-5, 8-8-8-8-5, or " + arch_help)
     e.add_argument("--hidden", type=_hidden, help="ANN hidden layers, e.g. 2 (the thesis's 2-2-3) or 4-4")
@@ -179,8 +179,7 @@ def add_commands(sub: argparse._SubParsersAction, bench_sub: argparse._SubParser
     e.add_argument("--config", default=None, help="task config TOML (default: the shipped tasks/hexapod/task.toml)")
     e.set_defaults(func=cmd_evolve)
 
-    v = sub.add_parser("validate", help="run an evolved controller in the PyBullet full robot")
-    v.add_argument("task", choices=TASKS)
+    v = groups["validate"].add_parser("hexapod", help="run an evolved gait in the PyBullet full robot")
     v.add_argument("--genome", required=True, help="results.json or best_genome.json from `vpld-hw evolve`")
     v.add_argument("--run", type=int, default=None, help="run index in results.json (default: best solved run)")
     v.add_argument("--out", required=True, help="output directory (metrics.json, trajectory.png, attitude.png)")
@@ -189,7 +188,7 @@ def add_commands(sub: argparse._SubParsersAction, bench_sub: argparse._SubParser
     v.add_argument("--config", default=None, help="task config TOML")
     v.set_defaults(func=cmd_validate)
 
-    b = bench_sub.add_parser("hexapod", help="hexapod evolution time / generations vs the thesis and a thesis-style baseline")
+    b = groups["bench"].add_parser("hexapod", help="hexapod evolution time / generations vs the thesis and a thesis-style baseline")
     b.add_argument("--json", metavar="OUT", help="write the report as JSON")
     b.add_argument("--runs", type=positive("--runs"), default=100,
                    help="runs per controller for the generation statistics (at least 100 for the target)")

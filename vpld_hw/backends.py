@@ -1,0 +1,109 @@
+"""Choosing an Evaluator backend by name: the one place the GA's callers go.
+
+* ``soft``: the numba software VPLD (float F-VPLDs in float64 or float32);
+* ``soft-fixed``: a float architecture evaluated by the bit-exact model of the
+  fixed-point hardware (inputs rounded to the architecture's Q format, outputs
+  decoded back to floats); a digital architecture is the same as ``soft``;
+* ``ehw-sim``: the generated EHW simulated by Verilator under cocotb, driven
+  through its bus (``bus="axi" | "avalon" | "pio"``); bit-identical to
+  ``soft`` for digital architectures and to ``soft-fixed`` for float ones.
+
+Backends that hold a process open (``ehw-sim``) must be closed, so callers use
+``with open_evaluator(arch, backend) as ev: ev.evaluate(configs, inputs)``.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+import numpy as np
+
+from .arch import Architecture
+from .errors import VpldError
+from .evaluator import Evaluator, check_inputs
+
+__all__ = ["BACKENDS", "BUSES", "FixedFloatEvaluator", "open_evaluator", "evaluate_pairs", "reference_backend"]
+
+BACKENDS = ("soft", "soft-fixed", "ehw-sim")
+BUSES = ("axi", "avalon", "pio")
+
+
+class FixedFloatEvaluator:
+    """A float architecture through the fixed-point model: floats in, floats out.
+
+    Inputs are rounded to the Q format and saturated (vpld_hw.fixed.to_fixed),
+    so a task sees exactly what the hardware would compute on the same floats.
+    """
+
+    backend = "soft-fixed"
+
+    def __init__(self, arch: Architecture) -> None:
+        from .fixed import FixedVPLD
+
+        self.arch = arch
+        self.fixed = FixedVPLD(arch)
+
+    def evaluate(self, configs: Any, inputs: Any) -> np.ndarray:
+        from .fixed import from_fixed, to_fixed
+
+        x = check_inputs(self.arch, inputs)
+        return from_fixed(self.fixed.evaluate(configs, to_fixed(x, self.arch.hardware)), self.arch.hardware)
+
+
+def reference_backend(arch: Architecture) -> str:
+    """The software backend ``ehw-sim`` is bit-identical to for ``arch``."""
+    return "soft-fixed" if arch.datatype == "float" else "soft"
+
+
+def _check(backend: str, bus: str) -> None:
+    if backend not in BACKENDS:
+        raise VpldError(field="backend", value=backend, expected=" | ".join(BACKENDS))
+    if bus not in BUSES:
+        raise VpldError(field="bus", value=bus, expected=" | ".join(BUSES))
+
+
+@contextmanager
+def open_evaluator(arch: Architecture, backend: str = "soft", *, bus: str = "axi", dtype: Any = None,
+                   **options: Any) -> Iterator[Evaluator]:
+    """An Evaluator for ``arch`` on ``backend``, closed when the block ends.
+
+    ``options`` go to the ehw-sim backend (see vpld_hw.cosim.ehw).
+    """
+    _check(backend, bus)
+    if backend == "soft":
+        from .soft import compile
+
+        yield compile(arch, dtype)
+    elif backend == "soft-fixed":
+        if arch.datatype == "float":
+            yield FixedFloatEvaluator(arch)
+        else:
+            from .soft import compile
+
+            yield compile(arch)
+    else:
+        from .cosim.ehw import EhwSimEvaluator
+
+        ev = EhwSimEvaluator(arch, bus=bus, **options)
+        try:
+            yield ev
+        finally:
+            ev.close()
+
+
+def evaluate_pairs(ev: Evaluator, configs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Configuration p on input vector p (closed-loop tasks): [P, n_fabs, k+1] x [P, inputs] -> [P, outputs].
+
+    Backends that can do this directly provide ``evaluate_pairs``; otherwise
+    one configuration at a time through ``evaluate``.
+    """
+    direct = getattr(ev, "evaluate_pairs", None)
+    if direct is not None:
+        return direct(configs, inputs)
+    configs = np.asarray(configs)
+    inputs = np.asarray(inputs)
+    if configs.shape[0] != inputs.shape[0]:
+        raise VpldError(field="inputs.shape", value=tuple(inputs.shape),
+                        expected=f"one input vector per configuration ({configs.shape[0]})")
+    return np.concatenate([ev.evaluate(configs[p : p + 1], inputs[p : p + 1])[0] for p in range(configs.shape[0])])
