@@ -1,13 +1,295 @@
-"""The ehw-sim Evaluator backend (being built under issue 4)."""
+"""The ``ehw-sim`` Evaluator: the generated EHW, simulated, through its bus.
+
+How a blocking caller reaches the simulator. cocotb owns the simulator
+process: the design only advances while cocotb coroutines await clock edges,
+and a cocotb test cannot be called like a function. The two ways out are
+(a) running the GA *inside* the cocotb test, with blocking code bridged to the
+simulator (``cocotb.bridge`` / ``cocotb.resume``), or (b) the simulator as a
+server the GA talks to. We use (b), over a loopback socket
+(``multiprocessing.connection``: framing, pickling and an auth key for free):
+
+* the GA, the task simulations and the CLI stay ordinary Python in their own
+  process; nothing about them changes with the backend, which is the point of
+  the Evaluator protocol, and a crash in the simulator is an error, not a dead
+  evolution;
+* it is the shape of the real deployment: a host talking to an FPGA over a
+  link, one request per batch, so the per-request round trip is measured, not
+  imagined;
+* one simulator serves a whole evolution (one Verilator process, one reset),
+  so the CBS and input registers carry over between requests as on the board
+  and the driver's write caching works as it would there.
+
+The cost is one pickled round trip per batch (tens of microseconds), small
+against the simulated bus transactions of a batch.
+
+Every request records what it cost (:attr:`EhwSimEvaluator.calls`): bus reads
+and writes, waited and simulated clock cycles, commits, the simulator's wall
+time and the round trip's; the timing model consumes these counts.
+"""
 
 from __future__ import annotations
 
+import secrets
+import shutil
+import tempfile
+import threading
+import time
+from dataclasses import asdict, dataclass
+from multiprocessing.connection import Client, Listener
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..arch import Architecture
+from ..cbs import check_configs
+from ..errors import VpldError
+from ..evaluator import check_inputs
+
+BUS_DRIVERS = ("axi", "axi-lite", "avalon", "pio")
+TB_SERVER = "vpld_hw.cosim.tb_server"
+
+
+@dataclass
+class EhwCost:
+    """What one request cost: the counts the timing model needs, and the real time."""
+
+    backend: str
+    bus: str
+    configs: int
+    vectors: int
+    bus_reads: int
+    bus_writes: int
+    waited_clocks: int
+    cycles: int
+    commits: int
+    sim_wall_s: float
+    wall_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
 
 class EhwSimEvaluator:
+    """Evaluator protocol over the co-simulated EHW (``backend = "ehw-sim"``).
+
+    ``bus``: which generated top level (axi, avalon, pio); ``driver``: which
+    cocotb master drives it (for ``axi``: ``"axi"``, our AXI3 master, or
+    ``"axi-lite"``, cocotbext-axi's AXI-Lite master). Float architectures take
+    and return floats, rounded through the architecture's Q format exactly as
+    :class:`vpld_hw.backends.FixedFloatEvaluator` does; :meth:`evaluate_codes`
+    takes the codes themselves.
+    """
+
     backend = "ehw-sim"
 
-    def __init__(self, arch, *, bus: str = "axi", **options) -> None:
-        raise NotImplementedError("the ehw-sim backend is being built (issue 4)")
+    def __init__(self, arch: Architecture, *, bus: str = "axi", driver: str | None = None,
+                 fault: Any = None, start_timeout: float = 600.0) -> None:
+        from .runner import build
+
+        driver = driver or bus
+        if driver not in BUS_DRIVERS or (bus == "axi") != driver.startswith("axi") or (
+            bus != "axi" and driver != bus
+        ):
+            raise VpldError(field="driver", value=driver, expected=f"a master for the {bus} bus ({', '.join(BUS_DRIVERS)})")
+        self.arch, self.bus_kind, self.driver = arch, bus, driver
+        self.calls: list[EhwCost] = []
+        self._conn = None
+        self._thread: threading.Thread | None = None
+        t0 = time.perf_counter()
+        self.build = build(arch, bus, fault=fault)
+        self.build_seconds = time.perf_counter() - t0
+        self._start(start_timeout)
+
+    # ------------------------------------------------------------------ the simulator
+    def _start(self, timeout: float) -> None:
+        from cocotb_tools.runner import get_runner
+
+        from ..toolchain import verilator_env
+
+        key = secrets.token_bytes(16)
+        listener = Listener(("127.0.0.1", 0), authkey=key)
+        address = listener.address
+        host, port = address
+        connected = threading.Event()
+        self._run_dir = Path(tempfile.mkdtemp(prefix="vpld-ehw-sim-"))
+        self._log = self._run_dir / "sim.log"
+        self._failure: BaseException | None = None
+        env = {
+            **verilator_env(),
+            "VPLD_SIM_ADDR": f"{host}:{port}",
+            "VPLD_SIM_KEY": key.hex(),
+            "VPLD_SIM_DRIVER": self.driver,
+            "VPLD_SIM_REGMAP": str(self.build.directory / "hdl" / "regmap.json"),
+        }
+
+        def run() -> None:
+            try:
+                get_runner("verilator").test(
+                    test_module=TB_SERVER,
+                    hdl_toplevel=self.build.module,
+                    hdl_toplevel_lang="verilog",
+                    build_dir=self.build.sim_dir,
+                    test_dir=self._run_dir,
+                    extra_env=env,
+                    results_xml=str(self._run_dir / "results.xml"),
+                    log_file=self._log,
+                )
+            except BaseException as err:  # reported by the waiting side
+                self._failure = err
+            finally:
+                if not connected.is_set():  # never connected: unblock accept()
+                    try:
+                        Client(address, authkey=key).close()
+                    except OSError:
+                        pass
+
+        self._thread = threading.Thread(target=run, name=f"ehw-sim {self.arch.name}", daemon=True)
+        self._thread.start()
+        t0 = time.perf_counter()
+        try:
+            conn = listener.accept()
+            connected.set()
+        finally:
+            listener.close()
+        if not self._thread.is_alive() and not conn.poll(0):
+            conn.close()
+            raise VpldError(f"the simulator did not start: {self._failure}\n{self._log_tail()}",
+                            field="ehw-sim", value=self.build.module)
+        if not conn.poll(timeout - (time.perf_counter() - t0)):
+            conn.close()
+            raise VpldError(f"the simulator did not answer within {timeout:.0f} s", field="ehw-sim",
+                            value=self.build.module)
+        self._conn = conn
+        status, value, _ = self._recv()
+        self.identity = value
+
+    def _log_tail(self) -> str:
+        try:
+            return self._log.read_text()[-3000:]
+        except OSError:
+            return ""
+
+    def _recv(self) -> tuple:
+        try:
+            msg = self._conn.recv()
+        except (EOFError, OSError):
+            self._conn = None
+            raise VpldError(f"the simulator went away\n{self._log_tail()}", field="ehw-sim",
+                            value=self.build.module) from None
+        if msg[0] == "error":
+            raise VpldError(f"the simulated EHW answered {msg[1]}: {msg[2]}", field="ehw-sim",
+                            value=self.build.module)
+        return msg
+
+    def _request(self, kind: str, configs: np.ndarray, x: np.ndarray, vectors: int | None = None) -> np.ndarray:
+        if self._conn is None:
+            raise VpldError("the simulator is closed", field="ehw-sim", value=self.build.module)
+        t0 = time.perf_counter()
+        self._conn.send((kind, configs, x))
+        _, value, cost = self._recv()
+        P = configs.shape[0]
+        N = x.shape[0] if vectors is None else vectors
+        self.calls.append(EhwCost(
+            self.backend, self.driver, P, N, cost["reads"], cost["writes"], cost["waited_clocks"],
+            cost["cycles"], cost["commits"], cost["sim_wall_s"], time.perf_counter() - t0,
+        ))
+        return value
 
     def close(self) -> None:
-        pass
+        if self._conn is not None:
+            try:
+                self._conn.send(("close",))
+                self._conn.recv()
+            except (EOFError, OSError):
+                pass
+            self._conn.close()
+            self._conn = None
+        if self._thread is not None:
+            self._thread.join(timeout=60)
+            self._thread = None
+        if getattr(self, "_run_dir", None) is not None:
+            shutil.rmtree(self._run_dir, ignore_errors=True)
+            self._run_dir = None
+
+    def __enter__(self) -> "EhwSimEvaluator":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # a forgotten close() must not leave a simulator running
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ------------------------------------------------------------------ the Evaluator protocol
+    def _configs(self, configs: Any) -> np.ndarray:
+        cfg = check_configs(self.arch, configs, strict=False)
+        return (cfg[None] if cfg.ndim == 2 else cfg).astype(np.int64)
+
+    def _codes(self, inputs: Any) -> np.ndarray:
+        x = check_inputs(self.arch, inputs)
+        if self.arch.datatype == "float":
+            from ..fixed import to_fixed
+
+            return to_fixed(x, self.arch.hardware).astype(np.int64)
+        return x
+
+    def _decode(self, y: np.ndarray) -> np.ndarray:
+        if self.arch.datatype == "float":
+            from ..fixed import from_fixed
+
+            return from_fixed(y, self.arch.hardware)
+        return y.astype(np.uint8)
+
+    def evaluate(self, configs: Any, inputs: Any) -> np.ndarray:
+        """configs [P, n_fabs, muxes+1], inputs [N, inputs] -> outputs [P, N, outputs]."""
+        return self._decode(self._request("evaluate", self._configs(configs), self._codes(inputs)))
+
+    def evaluate_codes(self, configs: Any, codes: Any) -> np.ndarray:
+        """As :meth:`evaluate` with integer input codes in, integer output codes out (fixed point)."""
+        from ..fixed import FixedVPLD
+
+        x = FixedVPLD(self.arch).check_codes(codes) if self.arch.hardware.fixed else check_inputs(self.arch, codes)
+        return self._request("evaluate", self._configs(configs), x)
+
+    def evaluate_grouped(self, configs: Any, inputs: Any, *, codes: bool = False) -> np.ndarray:
+        """Configuration p on its own vectors: [P, ...] x [P, V, inputs] -> [P, V, outputs].
+
+        ``codes``: integer input and output codes (fixed point) instead of floats.
+        """
+        cfg = self._configs(configs)
+        x = np.asarray(inputs)
+        if x.ndim != 3 or x.shape[0] != cfg.shape[0]:
+            raise VpldError(field="inputs.shape", value=tuple(x.shape),
+                            expected=f"[{cfg.shape[0]}, V, {self.arch.inputs}] (vectors per configuration)")
+        P, V = x.shape[:2]
+        flat = x.reshape(P * V, -1)
+        if codes and self.arch.hardware.fixed:
+            from ..fixed import FixedVPLD
+
+            flat = FixedVPLD(self.arch).check_codes(flat)
+        else:
+            flat = self._codes(flat)
+        y = self._request("grouped", cfg, flat.reshape(P, V, -1), vectors=V)
+        return y if codes else self._decode(y)
+
+    def evaluate_pairs(self, configs: Any, inputs: Any) -> np.ndarray:
+        """Configuration p on input vector p: [P, ...] x [P, inputs] -> [P, outputs] (closed loop)."""
+        x = np.asarray(inputs)
+        if x.ndim != 2:
+            raise VpldError(field="inputs.shape", value=tuple(x.shape), expected=f"[P, {self.arch.inputs}]")
+        return self.evaluate_grouped(configs, x[:, None])[:, 0]
+
+    def totals(self) -> dict[str, Any]:
+        """Sum of every request's cost so far."""
+        keys = ("configs", "vectors", "bus_reads", "bus_writes", "waited_clocks", "cycles", "commits",
+                "sim_wall_s", "wall_s")
+        out: dict[str, Any] = {k: sum(getattr(c, k) for c in self.calls) for k in keys}
+        out.update(requests=len(self.calls), backend=self.backend, bus=self.bus_kind, driver=self.driver)
+        return out
+
+
+__all__ = ["BUS_DRIVERS", "EhwCost", "EhwSimEvaluator"]

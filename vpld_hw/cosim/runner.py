@@ -84,24 +84,31 @@ def _check_compilers(env: dict[str, str]) -> None:
         )
 
 
-def build(arch: Architecture, bus: str = "axi") -> Build:
-    """The cached Verilator build of ``arch`` behind ``bus`` (built if missing)."""
+def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: bool = False) -> Build:
+    """The cached Verilator build of ``arch`` behind ``bus`` (built if missing).
+
+    ``fault`` (a :class:`vpld_hw.gen.faults.Fault`) builds a deliberately
+    broken design for the mutation test; ``waves`` a build that records an FST
+    waveform (slower; the checker uses it to record failing vectors). Both are
+    part of the cache key.
+    """
     from ..gen.emit import generate, generator_fingerprint
     from ..toolchain import verilator_env
 
     env = verilator_env()
     _check_compilers(env)
     key = hashlib.sha256(
-        "\0".join([arch.hw_hash, bus, generator_fingerprint(), _tool_versions(env)]).encode()
+        "\0".join([arch.hw_hash, bus, generator_fingerprint(), _tool_versions(env),
+                   "" if fault is None else fault.check(arch).key(), "waves" if waves else ""]).encode()
     ).hexdigest()[:16]
     root = cache_dir("verilator")
-    entry = root / f"{arch.name}-{bus}-{key}"
+    entry = root / f"{arch.name}-{bus}{'' if fault is None else '-' + fault.kind}{'-waves' if waves else ''}-{key}"
     if (entry / "ok").is_file():
         manifest = json.loads((entry / "hdl" / "manifest.json").read_text())
         return Build(arch, bus, manifest["module"], entry)
 
     with staged_dir(entry) as tmp:
-        out = generate(arch, tmp / "hdl", bus=bus)
+        out = generate(arch, tmp / "hdl", bus=bus, fault=fault)
         from cocotb_tools.runner import VerilatorControlFile, get_runner
 
         try:
@@ -110,7 +117,8 @@ def build(arch: Architecture, bus: str = "axi") -> Build:
                     sources=[VerilatorControlFile(out.out_dir / "lint_waivers.vlt"), out.out_dir / f"{out.module}.v"],
                     hdl_toplevel=out.module,
                     build_dir=tmp / "sim",
-                    build_args=["-O2", "--x-assign", "0", "--x-initial", "0"],
+                    build_args=["-O2", "--x-assign", "0", "--x-initial", "0"] + (["--trace-fst"] if waves else []),
+                    waves=waves,
                     log_file=tmp / "build.log",
                 )
         except (SystemExit, subprocess.CalledProcessError, RuntimeError) as err:
@@ -120,14 +128,17 @@ def build(arch: Architecture, bus: str = "axi") -> Build:
     return Build(arch, bus, out.module, entry)
 
 
-def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200) -> list[dict]:
+def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200,
+               wave: Path | None = None) -> list[dict]:
     """Run bus operations on the simulated EHW; returns one answer per operation.
 
     Operations (``op`` key): ``read`` {addr}, ``write`` {addr, data, strb?},
     ``burst_read`` {addr, len, burst?, id?, size?}, ``burst_write`` {addr,
     data: [...], burst?, id?, size?, strb?}, ``pio_set`` {port, value},
+    ``pio_slice`` {port, lsb, width, value} (one PIO register of a conduit),
     ``pio_get`` {port}, ``wait`` {cycles}. An operation whose handshake does not
-    complete within ``timeout_cycles`` answers ``{"timeout": true}``.
+    complete within ``timeout_cycles`` answers ``{"timeout": true}``. ``wave``:
+    where to put the FST waveform of the run (needs a ``build(..., waves=True)``).
     """
     from cocotb_tools.runner import get_runner
 
@@ -148,6 +159,7 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
                 extra_env={"VPLD_TB_PLAN": str(plan), "VPLD_TB_RESULT": str(result)},
                 results_xml=str(Path(tmp) / "results.xml"),
                 log_file=Path(tmp) / "sim.log",
+                waves=wave is not None,
             )
         failures = [
             (tc.get("name"), (f.get("message") or "")[:500])
@@ -157,4 +169,10 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
         if failures or not result.exists():
             log = (Path(tmp) / "sim.log").read_text()[-3000:] if (Path(tmp) / "sim.log").exists() else ""
             raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=b.module)
+        if wave is not None:
+            dumps = sorted(Path(tmp).glob("*.fst")) + sorted(b.sim_dir.glob("*.fst"))
+            if not dumps:
+                raise VpldError("the simulation wrote no waveform", field="wave", value=str(wave),
+                                expected="a build made with waves=True")
+            shutil.move(str(dumps[0]), wave)
         return json.loads(result.read_text())

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from amaranth.hdl import Cat, Const, Module, Signal, Value
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from ..arch import Architecture
+from .faults import Fault
 
 
 def _lut_const(arch: Architecture) -> Const:
@@ -46,15 +47,19 @@ class FAB(wiring.Component):
     With ``frozen`` (the field values) there is no ``cfg`` port.
     """
 
-    def __init__(self, arch: Architecture, layer: int, frozen: Sequence[int] | None = None):
+    def __init__(self, arch: Architecture, layer: int, frozen: Sequence[int] | None = None, *,
+                 fault: Fault | None = None, probe: bool = False):
         self.arch, self.layer = arch, layer
         self.q = arch.layer_inputs[layer]
         self.mux_bits = arch.mux_bits[layer]
         self.frozen = None if frozen is None else tuple(int(v) for v in frozen)
+        self.fault = fault
         w = arch.hardware.word_bits
         sig = {"src": In(self.q * w), "y": Out(w)}
         if self.frozen is None:
             sig["cfg"] = In(arch.fab_bits[layer])
+        if probe:  # the mux outputs then the FE output, for the checker's trace
+            sig["probe"] = Out((arch.muxes + 1) * w)
         super().__init__(sig)
 
     def elaborate(self, platform):
@@ -68,12 +73,18 @@ class FAB(wiring.Component):
             s = Signal(w, name=f"mux{j}")
             if self.frozen is None:
                 sel = self.cfg[j * mb : (j + 1) * mb]
+                if self.fault is not None and self.fault.kind == "mux-off-by-one" and self.fault.mux == j:
+                    sel = (sel + 1)[:mb]
                 m.d.comb += s.eq(padded.word_select(sel, w) if mb else self.src)
             else:
                 code = self.frozen[j]
                 m.d.comb += s.eq(self.src.word_select(code, w) if code < self.q else 0)
             ops.append(s)
         fe_sel = self.cfg[k * mb : k * mb + arch.fe_bits] if self.frozen is None else self.frozen[k]
+        if self.fault is not None and self.fault.kind == "fe-swap" and self.frozen is None:
+            f, raw = self.fault, fe_sel
+            fe_sel = Signal(arch.fe_bits, name="fe_sel")
+            m.d.comb += fe_sel.eq(Mux(raw == f.a, f.b, Mux(raw == f.b, f.a, raw)))
         if not hw.fixed:
             minterm = Cat(*ops)
             if self.frozen is None:
@@ -92,6 +103,8 @@ class FAB(wiring.Component):
             else:
                 out = fixed_fe_const(m, arch.table, hw, fe_sel, *sops)
             m.d.comb += self.y.eq(out)
+        if "probe" in self.signature.members:
+            m.d.comb += self.probe.eq(Cat(*ops, self.y))
         return m
 
 
@@ -99,27 +112,39 @@ class Layer(wiring.Component):
     """``layers[l]`` FABs reading the same input vector; registered when the
     architecture's pipeline is ``"layer"``."""
 
-    def __init__(self, arch: Architecture, layer: int, frozen: Sequence[Sequence[int]] | None = None):
-        self.arch, self.layer, self.frozen = arch, layer, frozen
+    def __init__(self, arch: Architecture, layer: int, frozen: Sequence[Sequence[int]] | None = None, *,
+                 fault: Fault | None = None, probe: bool = False):
+        self.arch, self.layer, self.frozen, self.fault = arch, layer, frozen, fault
         w = arch.hardware.word_bits
         n = arch.layers[layer]
         sig = {"src": In(arch.layer_inputs[layer] * w), "y": Out(n * w)}
         if frozen is None:
             sig["cfg"] = In(n * arch.fab_bits[layer])
+        if probe:
+            sig["probe"] = Out(n * (arch.muxes + 1) * w)
         super().__init__(sig)
 
     def elaborate(self, platform):
         m = Module()
         arch, l = self.arch, self.layer
         fb = arch.fab_bits[l]
-        outs = []
+        outs, probes = [], []
+        probe = "probe" in self.signature.members
+        f = self.fault if self.fault is not None and self.fault.layer == l else None
         for i in range(arch.layers[l]):
-            fab = FAB(arch, l, None if self.frozen is None else self.frozen[i])
+            fab = FAB(arch, l, None if self.frozen is None else self.frozen[i],
+                      fault=f if f is not None and f.at(l, i) else None, probe=probe)
             m.submodules[f"fab{i}"] = fab
             m.d.comb += fab.src.eq(self.src)
             if self.frozen is None:
                 m.d.comb += fab.cfg.eq(self.cfg[i * fb : (i + 1) * fb])
             outs.append(fab.y)
+            if probe:
+                probes.append(fab.probe)
+        if f is not None and f.kind == "wrong-fab":
+            outs[f.fab] = outs[(f.fab + 1) % len(outs)]
+        if probe:
+            m.d.comb += self.probe.eq(Cat(*probes))
         domain = m.d.sync if arch.hardware.pipeline == "layer" else m.d.comb
         domain += self.y.eq(Cat(*outs))
         return m
@@ -129,13 +154,17 @@ class Core(wiring.Component):
     """The VPLD: ``x`` (inputs) -> layers -> ``y`` (outputs), configured by ``cbs``
     (the live CBS, packed) or frozen to one configuration ``[n_fabs][muxes+1]``."""
 
-    def __init__(self, arch: Architecture, frozen: Sequence[Sequence[int]] | None = None):
+    def __init__(self, arch: Architecture, frozen: Sequence[Sequence[int]] | None = None, *,
+                 fault: Fault | None = None, probe: bool = False):
         self.arch = arch
         self.frozen = None if frozen is None else [list(map(int, row)) for row in frozen]
+        self.fault = None if fault is None else fault.check(arch)
         w = arch.hardware.word_bits
         sig = {"x": In(arch.inputs * w), "y": Out(arch.outputs * w)}
         if frozen is None:
             sig["cbs"] = In(arch.cbs_bits)
+        if probe:  # per FAB in flat order: mux outputs, then the FE output (before the layer register)
+            sig["probe"] = Out(arch.n_fabs * (arch.muxes + 1) * w)
         super().__init__(sig)
 
     def elaborate(self, platform):
@@ -143,19 +172,29 @@ class Core(wiring.Component):
         arch = self.arch
         src: Value = self.x
         offset = 0
+        probe = "probe" in self.signature.members
+        cbs: Value = self.cbs if self.frozen is None else None
+        if self.fault is not None and self.fault.kind == "cbs-stuck0":
+            b = self.fault.bit
+            cbs = Cat(self.cbs[:b], Const(0, 1), self.cbs[b + 1 :])
+        probes = []
         for l, n in enumerate(arch.layers):
             rows = None
             if self.frozen is not None:
                 rows = self.frozen[arch.layer_start[l] : arch.layer_start[l + 1]]
-            layer = Layer(arch, l, rows)
+            layer = Layer(arch, l, rows, fault=self.fault, probe=probe)
             m.submodules[f"layer{l + 1}"] = layer
             m.d.comb += layer.src.eq(src)
             if self.frozen is None:
                 bits = n * arch.fab_bits[l]
-                m.d.comb += layer.cfg.eq(self.cbs[offset : offset + bits])
+                m.d.comb += layer.cfg.eq(cbs[offset : offset + bits])
                 offset += bits
+            if probe:
+                probes.append(layer.probe)
             src = layer.y
         m.d.comb += self.y.eq(src)
+        if probe:
+            m.d.comb += self.probe.eq(Cat(*probes))
         return m
 
 

@@ -22,6 +22,7 @@ from ..cache import staged_dir
 from ..cbs import CBS
 from ..errors import VpldError
 from . import regmap as regmap_mod
+from .faults import Fault
 from .ports import module_name, ports
 
 MANIFEST = "manifest.json"
@@ -41,8 +42,12 @@ def generator_fingerprint() -> str:
     return h.hexdigest()
 
 
-def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None) -> tuple[str, str]:
-    """(module name, Verilog text) from Amaranth's back end (its bundled Yosys)."""
+def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None,
+            fault: Fault | None = None) -> tuple[str, str]:
+    """(module name, Verilog text) from Amaranth's back end (its bundled Yosys).
+
+    ``fault`` builds a deliberately broken design for the mutation test.
+    """
     from amaranth.back import verilog as back
 
     from .top import EHW, FrozenEHW
@@ -53,8 +58,22 @@ def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None) 
     else:
         rm = regmap_mod.build(arch, bus)
         name = module_name(rm)
-        top = EHW(rm)
+        top = EHW(rm, fault=fault)
     return name, back.convert(top, name=name, emit_src=False)
+
+
+def probed_core_verilog(arch: Architecture, *, fault: Fault | None = None) -> tuple[str, str]:
+    """(module name, Verilog) of the bare core with probe outputs (see top.ProbedCore).
+
+    Ports: ``cbs``, ``x``, ``y``, ``probe``, plus ``clk``/``rst`` when the
+    architecture is pipelined (a combinational core has no clock).
+    """
+    from amaranth.back import verilog as back
+
+    from .top import ProbedCore
+
+    name = f"vpld_{arch.name.replace('-', '_')}_core"
+    return name, back.convert(ProbedCore(arch, fault=fault), name=name, emit_src=False)
 
 
 def frozen_module_name(arch: Architecture) -> str:
@@ -99,8 +118,12 @@ def generate(
     platform: str | None = None,
     frozen: CBS | None = None,
     force: bool = False,
+    fault: Fault | None = None,
 ) -> Output:
-    """Write the EHW for ``arch`` to ``out``; see the module docstring."""
+    """Write the EHW for ``arch`` to ``out``; see the module docstring.
+
+    ``fault`` is for the mutation test only (the manifest records it).
+    """
     out = Path(out)
     if bus not in regmap_mod.BUSES:
         raise VpldError(field="--bus", value=bus, expected=" or ".join(regmap_mod.BUSES))
@@ -125,13 +148,13 @@ def generate(
     rm = None if frozen is not None else regmap_mod.build(arch, bus)  # raises on maps that do not fit
 
     with staged_dir(out) as tmp:
-        result = _write_all(arch, tmp, bus, platform, frozen, rm)
+        result = _write_all(arch, tmp, bus, platform, frozen, rm, fault)
     result.out_dir = out
     return result
 
 
-def _write_all(arch, tmp: Path, bus, platform, frozen, rm) -> Output:
-    name, text = verilog(arch, bus, frozen=frozen)
+def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output:
+    name, text = verilog(arch, bus, frozen=frozen, fault=fault)
     res = Output(tmp, module=name)
 
     def put(rel: str, data: str) -> None:
@@ -143,6 +166,8 @@ def _write_all(arch, tmp: Path, bus, platform, frozen, rm) -> Output:
     put(f"{name}.v", text)
     put("lint_waivers.vlt", LINT_WAIVERS.read_text())
     options: dict = {"bus": None if frozen is not None else bus, "platform": platform}
+    if fault is not None:
+        options["fault"] = fault.describe()  # a deliberately broken design (mutation test)
     if frozen is not None:
         options["frozen"] = True
         put("frozen_cbs.json", json.dumps(frozen.to_json(), indent=1) + "\n")

@@ -13,6 +13,7 @@ from amaranth.lib.wiring import In, Out
 from ..arch import Architecture
 from .bus import AvalonSlave, AxiSlave, connect_access
 from .core import Core
+from .faults import Fault
 from .ports import Port, ports
 from .regfile import PioRegisters, RegisterFile
 from .regmap import RegMap
@@ -31,15 +32,16 @@ def _flat(port_list: list[Port]) -> dict:
 class EHW(wiring.Component):
     """The reconfigurable EHW behind ``regmap.bus``."""
 
-    def __init__(self, regmap: RegMap):
+    def __init__(self, regmap: RegMap, *, fault: Fault | None = None):
         self.regmap = regmap
+        self.fault = fault  # mutation test only (vpld_hw.gen.faults)
         self.port_list = ports(regmap)
         super().__init__(_flat(self.port_list))
 
     def elaborate(self, platform):
         m = Module()
         rm = self.regmap
-        core = m.submodules.core = Core(rm.arch)
+        core = m.submodules.core = Core(rm.arch, fault=self.fault)
         if rm.bus == "pio":
             regs = m.submodules.pio = PioRegisters(rm)
             m.d.comb += [
@@ -79,6 +81,25 @@ class FrozenEHW(wiring.Component):
         m = Module()
         core = m.submodules.core = Core(self.arch, frozen=self.config)
         m.d.comb += [core.x.eq(self.x), self.y.eq(core.y)]
+        return m
+
+
+class ProbedCore(wiring.Component):
+    """The bare core with its live CBS as a port and every FAB's mux and FE
+    outputs on ``probe``: what the bulk harness and the checker's trace drive."""
+
+    def __init__(self, arch: Architecture, *, fault: Fault | None = None):
+        self.arch, self.fault = arch, fault
+        w = arch.hardware.word_bits
+        super().__init__({
+            "cbs": In(arch.cbs_bits), "x": In(arch.inputs * w), "y": Out(arch.outputs * w),
+            "probe": Out(arch.n_fabs * (arch.muxes + 1) * w),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        core = m.submodules.core = Core(self.arch, fault=self.fault, probe=True)
+        m.d.comb += [core.cbs.eq(self.cbs), core.x.eq(self.x), self.y.eq(core.y), self.probe.eq(core.probe)]
         return m
 
 
