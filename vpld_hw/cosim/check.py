@@ -80,26 +80,101 @@ def _random_inputs(arch: Architecture, shape: tuple[int, int], rng: np.random.Ge
     return x.reshape(*shape, arch.inputs)
 
 
+def transparent(arch: Architecture) -> tuple[int, Callable[[int, int, int], list[int]]] | None:
+    """A FAB setting whose output follows one chosen signal: (FE code, mux codes for signal s).
+
+    The tables hold no identity function, so: digital, a function that is 0 on
+    all-zero and 1 on all-one operands (AND, OR) with every mux on ``s``;
+    fixed point, A+B+C+D with the other muxes on an out-of-range code (they
+    read 0), or (A+B)-(C+D) with B, C, D on one other signal (output s - u,
+    still one-to-one in s). None if the table has neither.
+    """
+    k = arch.muxes
+    if not arch.hardware.fixed:
+        for code, tt in enumerate(arch.table.truth_tables()):
+            if not tt & 1 and tt >> ((1 << k) - 1) & 1:
+                return code, lambda s, q, mb: [s] * k
+        return None
+    if k != 4:
+        return None
+    v = [("var", j) for j in range(4)]
+    total = ("add", ("add", ("add", v[0], v[1]), v[2]), v[3])
+    diff = ("sub", ("add", v[0], v[1]), ("add", v[2], v[3]))
+    exprs = list(arch.table.exprs)
+    if total in exprs:
+        code = exprs.index(total)
+
+        def sum_with_zeros(s, q, mb, code=code):
+            if q < (1 << mb):  # an out-of-range code reads 0
+                return [s, q, q, q]
+            return None
+
+        if diff in exprs:
+            dcode = exprs.index(diff)
+            return code, lambda s, q, mb: sum_with_zeros(s, q, mb) or (dcode, [s] + [(s + 1) % q] * 3)
+        return code, sum_with_zeros
+    if diff in exprs:
+        return exprs.index(diff), lambda s, q, mb: [s] + [(s + 1) % q] * 3
+    return None
+
+
+def _observe(arch: Architecture, c: np.ndarray, layer: int, rotation: int, tr) -> None:
+    """Make FABs of ``layer`` visible at the outputs: later layers pass them through.
+
+    Rotation r routes FAB ``j + r*W`` of ``layer`` (W = the narrowest later
+    layer) along FAB j of every later layer.
+    """
+    if tr is None or layer == len(arch.layers) - 1:
+        return
+    code, muxes = tr
+    k = arch.muxes
+    width = min(arch.layers[layer + 1 :])
+    for m in range(layer + 1, len(arch.layers)):
+        q, mb = arch.layer_inputs[m], arch.mux_bits[m]
+        for j in range(width):
+            src = (j + rotation * width) % arch.layers[layer] if m == layer + 1 else j
+            sel = muxes(src, q, mb)
+            fe = code
+            if isinstance(sel, tuple):  # the fallback setting names its own code
+                fe, sel = sel
+            row = arch.layer_start[m] + j
+            c[row, :k] = sel
+            c[row, k] = fe
+
+
 def plan(arch: Architecture, vectors: int, seed: int, *, per_config: int = 10) -> Plan:
-    """Directed configurations first, then random ones, ``per_config`` vectors each."""
+    """Directed configurations first, then random ones, ``per_config`` vectors each.
+
+    Directed: for each layer, each code its FE field can hold at every FAB of
+    the layer, and each code its mux fields can hold at every mux of the
+    layer; the later layers pass that layer's FABs through to the outputs
+    (:func:`transparent`), in as many rotations as it takes to see every FAB.
+    Then the all-zero and the all-one configuration.
+    """
     if per_config < 1:
         raise VpldError(field="per_config", value=per_config, expected="at least 1")
     rng = np.random.default_rng(seed)
     k = arch.muxes
     lim = field_limits(arch)
+    tr = transparent(arch)
     configs, kinds = [], []
-    for code in range(1 << arch.fe_bits):
-        c = _random_configs(arch, 1, rng)[0]
-        c[:, k] = code
-        configs.append(c)
-        kinds.append(f"fe={code}" + ("" if code < arch.table.size else " (out of range)"))
     for l in range(len(arch.layers)):
         lo, hi = arch.layer_start[l], arch.layer_start[l + 1]
-        for v in range(1 << arch.mux_bits[l]):
-            c = _random_configs(arch, 1, rng)[0]
-            c[lo:hi, :k] = v
-            configs.append(c)
-            kinds.append(f"layer {l + 1} mux={v}" + ("" if v < arch.layer_inputs[l] else " (out of range)"))
+        later = arch.layers[l + 1 :]
+        rotations = 1 if not later or tr is None else -(-arch.layers[l] // min(later))
+        for r in range(rotations):
+            for code in range(1 << arch.fe_bits):
+                c = _random_configs(arch, 1, rng)[0]
+                c[lo:hi, k] = code
+                _observe(arch, c, l, r, tr)
+                configs.append(c)
+                kinds.append(f"layer {l + 1} fe={code}" + ("" if code < arch.table.size else " (out of range)"))
+            for v in range(1 << arch.mux_bits[l]):
+                c = _random_configs(arch, 1, rng)[0]
+                c[lo:hi, :k] = v
+                _observe(arch, c, l, r, tr)
+                configs.append(c)
+                kinds.append(f"layer {l + 1} mux={v}" + ("" if v < arch.layer_inputs[l] else " (out of range)"))
     configs += [np.zeros_like(lim), lim - 1]
     kinds += ["all-zero", "all-one"]
     n_directed = len(configs)
@@ -176,6 +251,7 @@ def check(
     driver: str | None = None,
     fault: Any = None,
     wave_dir: Path | None = None,
+    model: str = "bus",
     chunk: int = 200,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
@@ -192,7 +268,7 @@ def check(
     soft_s = time.perf_counter() - t0
     got = np.empty_like(want)
     t0 = time.perf_counter()
-    with EhwSimEvaluator(arch, bus=bus, driver=driver, fault=fault) as ev:
+    with EhwSimEvaluator(arch, bus=bus, driver=driver, fault=fault, model=model) as ev:
         start_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         for c0 in range(0, len(p.configs), chunk):
@@ -260,10 +336,17 @@ def _bus_wave(arch, bus, fault, config, x, wave_dir) -> Path:
         ops += [_write_op(bus, b.regmap, off, int(w)) for off, w in zip(proto.in_offsets, xw.tolist())]
         ops.append({"op": "wait", "cycles": proto.latency + 1})
         ops += [_read_op(bus, b.regmap, off) for off in proto.out_offsets]
-    wave = Path(wave_dir) / f"{arch.name}-{bus}-failing.fst"
+    wave = Path(wave_dir) / f"{arch.name}-{bus}-failing.{'fst' if '--trace-fst' in _trace_args_here() else 'vcd'}"
     wave.parent.mkdir(parents=True, exist_ok=True)
     run_script(b, ops, wave=wave)
     return wave
+
+
+def _trace_args_here() -> list[str]:
+    from ..toolchain import verilator_env
+    from .runner import _trace_args
+
+    return _trace_args(verilator_env())
 
 
 def _pio_reg(regmap: dict, offset: int) -> dict:
@@ -302,7 +385,7 @@ def format_report(rep: dict) -> str:
             f"hardware {first['hardware']} != software {first['software']}"
         )
         lines.append(f"  input {first['input']}")
-        lines.append(f"  {d.get('summary', d)}")
+        lines.append(f"  {d.get('message') or d.get('summary') or d}")
         for key in ("wave", "bus_wave"):
             w = d.get(key) if key == "wave" else first.get(key)
             if w:

@@ -75,7 +75,9 @@ class EhwSimEvaluator:
 
     ``bus``: which generated top level (axi, avalon, pio); ``driver``: which
     cocotb master drives it (for ``axi``: ``"axi"``, our AXI3 master, or
-    ``"axi-lite"``, cocotbext-axi's AXI-Lite master). Float architectures take
+    ``"axi-lite"``, cocotbext-axi's AXI-Lite master). ``model="all"`` runs on
+    the one Verilator model holding every bus's EHW (vpld_hw.gen.top.MultiBusEHW),
+    which the tests use to check every bus with one C++ build per architecture. Float architectures take
     and return floats, rounded through the architecture's Q format exactly as
     :class:`vpld_hw.backends.FixedFloatEvaluator` does; :meth:`evaluate_codes`
     takes the codes themselves.
@@ -84,8 +86,8 @@ class EhwSimEvaluator:
     backend = "ehw-sim"
 
     def __init__(self, arch: Architecture, *, bus: str = "axi", driver: str | None = None,
-                 fault: Any = None, start_timeout: float = 600.0) -> None:
-        from .runner import build
+                 fault: Any = None, model: str = "bus", start_timeout: float = 600.0) -> None:
+        from .runner import ALL_BUSES, build
 
         driver = driver or bus
         if driver not in BUS_DRIVERS or (bus == "axi") != driver.startswith("axi") or (
@@ -97,7 +99,9 @@ class EhwSimEvaluator:
         self._conn = None
         self._thread: threading.Thread | None = None
         t0 = time.perf_counter()
-        self.build = build(arch, bus, fault=fault)
+        if model not in ("bus", ALL_BUSES):
+            raise VpldError(field="model", value=model, expected=f"'bus' (the generated top level) or '{ALL_BUSES}'")
+        self.build = build(arch, bus if model == "bus" else ALL_BUSES, fault=fault)
         self.build_seconds = time.perf_counter() - t0
         self._start(start_timeout)
 
@@ -120,7 +124,7 @@ class EhwSimEvaluator:
             "VPLD_SIM_ADDR": f"{host}:{port}",
             "VPLD_SIM_KEY": key.hex(),
             "VPLD_SIM_DRIVER": self.driver,
-            "VPLD_SIM_REGMAP": str(self.build.directory / "hdl" / "regmap.json"),
+            "VPLD_SIM_REGMAP": str(self.build.regmap_path(self.bus_kind)),
         }
 
         def run() -> None:

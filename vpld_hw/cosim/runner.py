@@ -33,6 +33,8 @@ from ..cache import cache_dir, staged_dir
 from ..errors import VpldError
 
 TB_MODULE = "vpld_hw.cosim.tb_script"
+BIG_VERILOG = 1_000_000  # bytes of generated Verilog above which the C++ is compiled without optimisation
+ALL_BUSES = "all"  # one model with the EHW behind every bus (vpld_hw.gen.top.MultiBusEHW)
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,18 @@ class Build:
 
     @property
     def regmap(self) -> dict:
-        return json.loads((self.directory / "hdl" / "regmap.json").read_text())
+        return self.regmap_for(self.bus)
+
+    def regmap_path(self, bus: str) -> Path:
+        """The register map of ``bus`` (a multi-bus build has one per bus)."""
+        if self.bus == ALL_BUSES:
+            return self.directory / "hdl" / f"regmap-{bus}.json"
+        if bus != self.bus:
+            raise VpldError(field="bus", value=bus, expected=f"{self.bus} (the bus of this build)")
+        return self.directory / "hdl" / "regmap.json"
+
+    def regmap_for(self, bus: str) -> dict:
+        return json.loads(self.regmap_path(bus).read_text())
 
 
 @contextmanager
@@ -108,24 +121,56 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
         return Build(arch, bus, manifest["module"], entry)
 
     with staged_dir(entry) as tmp:
-        out = generate(arch, tmp / "hdl", bus=bus, fault=fault)
+        hdl = tmp / "hdl"
+        if bus == ALL_BUSES:
+            module = _write_multibus(arch, hdl, fault)
+        else:
+            module = generate(arch, hdl, bus=bus, fault=fault).module
         from cocotb_tools.runner import VerilatorControlFile, get_runner
 
+        benv = dict(env)
+        if (hdl / f"{module}.v").stat().st_size > BIG_VERILOG:
+            # Megabytes of Verilog become tens of megabytes of C++: without
+            # optimisation g++ builds it several times faster, and the short
+            # checks such a design gets do not need the speed.
+            benv["MAKEFLAGS"] = (benv.get("MAKEFLAGS", "") + " OPT_FAST=-O0 OPT_SLOW=-O0").strip()
         try:
-            with _environ(env):  # the runner looks Verilator up on PATH
+            with _environ(benv):  # the runner looks Verilator up on PATH
                 get_runner("verilator").build(
-                    sources=[VerilatorControlFile(out.out_dir / "lint_waivers.vlt"), out.out_dir / f"{out.module}.v"],
-                    hdl_toplevel=out.module,
+                    sources=[VerilatorControlFile(hdl / "lint_waivers.vlt"), hdl / f"{module}.v"],
+                    hdl_toplevel=module,
                     build_dir=tmp / "sim",
-                    build_args=["-O2", "--x-assign", "0", "--x-initial", "0"] + (["--trace-fst"] if waves else []),
+                    build_args=["-O2", "--x-assign", "0", "--x-initial", "0"] + (_trace_args(env) if waves else []),
                     waves=waves,
                     log_file=tmp / "build.log",
                 )
         except (SystemExit, subprocess.CalledProcessError, RuntimeError) as err:
             log = (tmp / "build.log").read_text()[-2000:] if (tmp / "build.log").exists() else ""
-            raise VpldError(f"Verilator build failed: {err}\n{log}", field="build", value=out.module) from None
+            raise VpldError(f"Verilator build failed: {err}\n{log}", field="build", value=module) from None
         (tmp / "ok").write_text(key + "\n")
-    return Build(arch, bus, out.module, entry)
+    return Build(arch, bus, module, entry)
+
+
+def _trace_args(env: dict[str, str]) -> list[str]:
+    """FST when Verilator's FST writer can be compiled (lz4 and zlib headers), else VCD."""
+    from .bulk import _have_lz4
+
+    return ["--trace-fst"] if _have_lz4(env) else []
+
+
+def _write_multibus(arch: Architecture, hdl: Path, fault: Any) -> str:
+    """The multi-bus model's Verilog, each bus's register map, and a manifest."""
+    from ..gen import regmap as regmap_mod
+    from ..gen.emit import LINT_WAIVERS, multibus_verilog
+
+    module, text = multibus_verilog(arch, fault=fault)
+    hdl.mkdir(parents=True)
+    (hdl / f"{module}.v").write_text(text)
+    (hdl / "lint_waivers.vlt").write_text(LINT_WAIVERS.read_text())
+    for b in regmap_mod.BUSES:
+        (hdl / f"regmap-{b}.json").write_text(regmap_mod.dumps(regmap_mod.build(arch, b)))
+    (hdl / "manifest.json").write_text(json.dumps({"module": module, "buses": list(regmap_mod.BUSES)}) + "\n")
+    return module
 
 
 def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200,
@@ -170,7 +215,7 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
             log = (Path(tmp) / "sim.log").read_text()[-3000:] if (Path(tmp) / "sim.log").exists() else ""
             raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=b.module)
         if wave is not None:
-            dumps = sorted(Path(tmp).glob("*.fst")) + sorted(b.sim_dir.glob("*.fst"))
+            dumps = [p for pat in ("*.fst", "*.vcd") for d in (Path(tmp), b.sim_dir) for p in sorted(d.glob(pat))]
             if not dumps:
                 raise VpldError("the simulation wrote no waveform", field="wave", value=str(wave),
                                 expected="a build made with waves=True")

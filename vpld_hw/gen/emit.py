@@ -62,6 +62,16 @@ def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None,
     return name, back.convert(top, name=name, emit_src=False)
 
 
+def multibus_verilog(arch: Architecture, *, fault: Fault | None = None) -> tuple[str, str]:
+    """(module name, Verilog) of every bus's EHW side by side (see top.MultiBusEHW)."""
+    from amaranth.back import verilog as back
+
+    from .top import MultiBusEHW
+
+    name = f"vpld_{arch.name.replace('-', '_')}_allbus"
+    return name, back.convert(MultiBusEHW(arch, fault=fault), name=name, emit_src=False)
+
+
 def probed_core_verilog(arch: Architecture, *, fault: Fault | None = None) -> tuple[str, str]:
     """(module name, Verilog) of the bare core with probe outputs (see top.ProbedCore).
 

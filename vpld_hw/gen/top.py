@@ -84,6 +84,36 @@ class FrozenEHW(wiring.Component):
         return m
 
 
+class MultiBusEHW(wiring.Component):
+    """The EHW behind each bus side by side (AXI, Avalon-MM, PIO), sharing clk/rst.
+
+    The three are elaborated exactly as ``vpld-hw gen --bus ...`` elaborates
+    them and their port names do not overlap, so one Verilator model lets the
+    checker drive every bus of an architecture without three C++ builds.
+    """
+
+    def __init__(self, arch: Architecture, *, fault: Fault | None = None):
+        from .regmap import BUSES
+
+        self.arch = arch
+        self.tops = {bus: EHW(build_regmap(arch, bus), fault=fault) for bus in BUSES}
+        sig: dict = {}
+        for t in self.tops.values():
+            sig.update(_flat(t.port_list))
+        super().__init__(sig)
+
+    def elaborate(self, platform):
+        m = Module()
+        for bus, t in self.tops.items():
+            m.submodules[bus] = t
+            for p in t.port_list:
+                if p.interface in ("clock", "reset"):
+                    continue
+                outer, inner = getattr(self, p.name), getattr(t, p.name)
+                m.d.comb += inner.eq(outer) if p.direction == "in" else outer.eq(inner)
+        return m
+
+
 class ProbedCore(wiring.Component):
     """The bare core with its live CBS as a port and every FAB's mux and FE
     outputs on ``probe``: what the bulk harness and the checker's trace drive."""
