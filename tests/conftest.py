@@ -23,6 +23,11 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 REPO = Path(__file__).resolve().parent.parent
 
+# ehw-sim without an explicit model runs on the multi-bus Verilator model, so
+# every test that co-simulates an architecture shares one C++ build of it
+# (the per-bus builds are still made where a test asks for them).
+os.environ.setdefault("VPLD_HW_EHW_MODEL", "all")
+
 
 @pytest.fixture
 def cli(capsys):

@@ -36,7 +36,7 @@ def test_ehw_sim_batch_equals_soft(name, bus):
     x = _inputs(arch, rng, 7)
     with open_evaluator(arch, reference_backend(arch)) as soft:
         want = soft.evaluate(configs, x)
-    with open_evaluator(arch, "ehw-sim", bus=bus) as ev:
+    with open_evaluator(arch, "ehw-sim", bus=bus) as ev:  # the multi-bus model (tests/conftest.py)
         got = ev.evaluate(configs, x)
         again = ev.evaluate(configs[:3], x)  # registers carry over between requests
         pairs = ev.evaluate_pairs(configs[:7], x)
@@ -47,6 +47,31 @@ def test_ehw_sim_batch_equals_soft(name, bus):
     # what the evaluation cost: every configuration committed, one OUT read per vector at least
     assert cost.configs == 12 and cost.vectors == 7 and cost.commits == 12
     assert cost.bus_reads >= 12 * 7 and cost.bus_writes > 12 and cost.cycles > cost.bus_reads
+
+
+@pytest.mark.parametrize("bus", BUSES)
+def test_driver_operations_one_by_one(bus):
+    """write CBS, commit, write inputs, read outputs, identification: the board driver's calls."""
+    from vpld_hw.cbs import CBS
+
+    arch = resolve("hexapod-5-5")
+    rng = np.random.default_rng(8)
+    a, b = CBS.random(arch, rng), CBS.random(arch, rng)
+    x = rng.integers(0, 2, (3, 16))
+    with open_evaluator(arch, "soft") as soft, open_evaluator(arch, "ehw-sim", bus=bus) as ev:
+        ids = ev.call("check_identity")
+        assert ids["ARCH_HASH"] == int(arch.hw_hash[:8], 16)
+        ev.call("write_cbs", a.words(32))
+        ev.call("commit")
+        ev.call("write_cbs", b.words(32))  # shadow only: the outputs still follow a
+        for v in x:
+            ev.call("write_inputs", v)
+            assert ev.call("read_outputs").tolist() == soft.evaluate(a.flat, v[None])[0, 0].tolist()
+        ev.call("commit")
+        assert ev.call("read_outputs").tolist() == soft.evaluate(b.flat, x[-1:])[0, 0].tolist()
+        with pytest.raises(VpldError, match="cbs"):
+            ev.call("write_cbs", [1, 2])  # too few words: refused by the driver, the simulator keeps serving
+        assert ev.call("evaluate_one", a.words(32), x[0]).tolist() == soft.evaluate(a.flat, x[:1])[0, 0].tolist()
 
 
 def test_cocotbext_axi_lite_master_agrees():
@@ -97,10 +122,13 @@ def test_check_every_architecture_on_every_bus(name):
     so an architecture costs one C++ build for its three buses.
     """
     arch = resolve(name)
+    # charrec-f-52-78 (130 fixed-point FABs) costs about a millisecond per simulated clock and
+    # ~300 clocks per vector through a bus: the directed configurations with one vector each.
+    per_config, vectors = (1, 200) if arch.hardware.fixed and arch.n_fabs > 64 else (4, 400)
     for bus in BUSES:
-        rep = check(arch, bus=bus, vectors=400, seed=11, per_config=4, model="all")
+        rep = check(arch, bus=bus, vectors=vectors, seed=11, per_config=per_config, model="all")
         assert rep["mismatches"] == 0, (bus, rep.get("first_mismatch"))
-        assert rep["vectors"] >= 400 and rep["vectors_per_second"] > 0
+        assert rep["vectors"] >= vectors and rep["vectors_per_second"] > 0
         assert rep["coverage"]["fe_functions"]["fraction"] == 1.0
         assert rep["coverage"]["mux_values"]["fraction"] == 1.0
 
@@ -134,13 +162,13 @@ def test_mutation_every_injected_fault_is_caught(fault, where, tmp_path):
 
 def test_cli_check(cli, tmp_path):
     out = tmp_path / "check.json"
-    code, text, err = cli("cosim", "check", "hexapod-5-5", "--bus", "pio", "--vectors", "300", "--seed", "4",
+    code, text, err = cli("cosim", "check", "hexapod-5-5", "--bus", "axi", "--vectors", "300", "--seed", "4",
                           "--json", out)
     assert code == 0, err
     data = json.loads(out.read_text())
     for key in ("vectors", "mismatches", "vectors_per_second", "coverage"):
         assert key in data
-    assert data["mismatches"] == 0 and data["bus"] == "pio" and "mismatches" in text
+    assert data["mismatches"] == 0 and data["bus"] == "axi" and "mismatches" in text
 
     bad = tmp_path / "bad.json"
     code, text, err = cli("cosim", "check", "hexapod-5-5", "--vectors", "300", "--json", bad,
@@ -162,3 +190,12 @@ def test_cli_check_bad_input(cli, tmp_path, args, field):
     code, _, err = cli("cosim", "check", "hexapod-5-5", "--json", tmp_path / "x.json", *args)
     assert code == 2 and field in err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_missing_compiler_is_named(monkeypatch, tmp_path):
+    from vpld_hw.cosim.runner import build
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # no g++, no make
+    with pytest.raises(VpldError) as e:
+        build(resolve("hexapod-5-5"), "axi")
+    assert e.value.field == "toolchain" and "g++" in str(e.value) and "make" in str(e.value)

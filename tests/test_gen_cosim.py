@@ -118,7 +118,7 @@ def _register_bus_smoke(arch_name: str, bus: str, seed: int = 1):
         at[name] = len(ops)
         ops.append(op)
 
-    answers = run_script(build(arch, bus), ops)
+    answers = run_script(build(arch, "all"), ops, bus=bus)  # one model holds every bus's EHW
     assert len(answers) == len(ops) and not any(a.get("timeout") for a in answers)
     for r, a in zip(ids, answers):
         assert (r.name, a["data"], a["resp"]) == (r.name, r.reset, OKAY)
@@ -169,7 +169,7 @@ def test_axi_bursts_ids_and_unsupported_bursts():
         {"op": "burst_write", "addr": rm.in_base, "data": [1, 2], "id": 3},  # IN0 ok, next word unmapped
         {"op": "burst_read", "addr": rm.cbs_base, "len": 1, "size": 3},  # 64-bit beats on a 32-bit bus
     ]
-    a = run_script(build(arch, "axi"), ops)
+    a = run_script(build(arch, "all"), ops, bus="axi")
     assert not any(x.get("timeout") for x in a)
     assert a[0] == {"resp": OKAY, "id": 0xABC}
     assert a[1]["data"] == words and a[1]["resp"] == [OKAY] * n and a[1]["id"] == [0x123] * n
@@ -214,7 +214,7 @@ def test_pio_smoke():
     ops += [{"op": "pio_set", "port": "pio_commit", "value": 1}, {"op": "wait", "cycles": lat},
             {"op": "pio_get", "port": "pio_y"}]
     checks.append((len(ops) - 1, soft.evaluate(b_cfg.flat[None], x[-1:])[0, 0]))
-    answers = run_script(build(arch, "pio"), ops)
+    answers = run_script(build(arch, "all"), ops, bus="pio")
     assert answers[0]["value"] == arch.hw_hash32
     for i, y in checks:
         assert answers[i]["value"] == sum(int(v) << j for j, v in enumerate(y))
@@ -255,7 +255,7 @@ def test_hardware_register_block_equals_the_fake(name, bus):
     arch = resolve(name)
     rm = regmap_mod.build(arch, bus)
     ops = _random_script(rm, np.random.default_rng(2024), 400, unaligned=(bus == "axi"))
-    hw = run_script(build(arch, bus), ops)
+    hw = run_script(build(arch, "all"), ops, bus=bus)
     fake = FakeRegisterFile.for_arch(arch, bus)
     codes = regmap_mod.RESPONSES
     for i, (op, got) in enumerate(zip(ops, hw)):

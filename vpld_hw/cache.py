@@ -47,15 +47,22 @@ def write_atomic(path: Path, data: str | bytes) -> None:
 
 
 @contextmanager
-def staged_dir(target: Path) -> Iterator[Path]:
+def staged_dir(target: Path, *, replace: bool = True) -> Iterator[Path]:
     """Fill a temporary directory beside ``target``; on success it replaces ``target``
-    in one rename, on any failure it is removed. Readers never see a half-made directory."""
+    in one rename, on any failure it is removed. Readers never see a half-made directory.
+
+    ``replace=False`` is for content-keyed cache entries: if another process
+    finished the same entry first, its entry stays (it may be in use) and ours goes.
+    """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"))
     try:
         yield tmp
         if target.exists():
+            if not replace:
+                shutil.rmtree(tmp, ignore_errors=True)
+                return
             shutil.rmtree(target)
         os.replace(tmp, target)
     except BaseException:

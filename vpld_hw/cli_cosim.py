@@ -7,7 +7,6 @@ Exit status of ``cosim check``: 0 when every vector agrees, 1 on a mismatch
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 from .errors import VpldError
@@ -110,29 +109,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    from .cli import _console, _dump, _out_path, _write_text
+    from .cli import run_bench
     from .cosim.bench import run_cosim_bench
 
-    out_path = _out_path(args.json, "--json") if args.json else None
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
-        task = bar.add_task("starting", total=None)
-        t0 = time.perf_counter()
-        rep = run_cosim_bench(quick=args.quick, seed=args.seed, progress=lambda m: bar.update(task, description=m))
-        rep["seconds"] = time.perf_counter() - t0
-    if out_path:
-        _write_text(out_path, _dump(rep))
-    from rich.table import Table
-
-    t = Table("measure", "value", "target", "met")
-    for name, tgt in rep["targets"].items():
-        v = tgt["value"]
-        t.add_row(name, "-" if v is None else f"{v:.4g}", tgt["target"], "yes" if tgt["met"] else "NO")
-    for name, v in rep["ratios"].items():
-        t.add_row(name, "-" if v is None else f"{v:.3g}x", "", "")
-    _console().print(t)
-    return 0
+    return run_bench(args, lambda progress: run_cosim_bench(quick=args.quick, seed=args.seed, progress=progress))
 
 
 def add_commands(groups: dict, arch_help: str) -> None:

@@ -129,29 +129,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_hexapod(args: argparse.Namespace) -> int:
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    from .cli import _console, _dump, _out_path, _write_text
+    from .cli import run_bench
     from .tasks.hexapod.bench import run_hexapod_bench
 
-    out_path = _out_path(args.json, "--json") if args.json else None
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
-        task = bar.add_task("starting", total=None)
-        rep = run_hexapod_bench(runs=args.runs, seeds=args.seeds, trials=args.trials,
-                                sensitivity_runs=args.sensitivity, quick=args.quick, seed=args.seed,
-                                progress=lambda m: bar.update(task, description=m))
-    if out_path:
-        _write_text(out_path, _dump(rep))
-    from rich.table import Table
-
-    t = Table("measure", "value", "target / thesis", "met")
-    for name, tgt in rep["targets"].items():
-        v = tgt["value"]
-        t.add_row(name, "-" if v is None else f"{v:.4g}", tgt["target"], "yes" if tgt["met"] else "NO")
-    for name, v in rep["ratios"].items():
-        t.add_row(name, "-" if v is None else f"{v:.3g}x", "", "")
-    _console().print(t)
-    return 0
+    return run_bench(args, lambda progress: run_hexapod_bench(
+        runs=args.runs, seeds=args.seeds, trials=args.trials, sensitivity_runs=args.sensitivity,
+        quick=args.quick, seed=args.seed, progress=progress))
 
 
 # ----------------------------------------------------------------------------- parser

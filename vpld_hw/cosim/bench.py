@@ -95,6 +95,7 @@ def run_cosim_bench(*, quick: bool = False, seed: int = 0, progress: Callable[[s
         buses[driver] = {
             "vectors": vectors, "vectors_per_second": vectors / wall,
             "vectors_per_second_simulator": vectors / tot["sim_wall_s"],
+            "vectors_per_cpu_second": vectors / tot["sim_cpu_s"],
             "cycles_per_vector": tot["cycles"] / vectors,
             "bus_reads": tot["bus_reads"], "bus_writes": tot["bus_writes"], "commits": tot["commits"],
             "simulator_start_s": start, "agrees_with_soft": bool(np.array_equal(got, want)),

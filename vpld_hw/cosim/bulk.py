@@ -36,6 +36,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -57,6 +58,7 @@ __all__ = [
     "BulkRun",
     "bench_bulk",
     "build_bulk",
+    "build_many",
     "bulk_check",
     "diagnose",
     "pack_fields",
@@ -73,14 +75,20 @@ __all__ = [
 HARNESS = Path(__file__).with_name("harness.cpp")
 MAGIC = b"VPLDBLK1"
 CACHE = "verilator-bulk"
-# C++ optimisation of the model and harness. -O2 measured as fast as -O3 on
-# hexapod-5-5 and compiles quicker. Traced builds serve a diagnosis of a few
-# vectors (and the mutation test's short checks): unoptimised, they compile
-# in about half the time and still run a few hundred thousand vectors/s.
-OPT_FAST = "-O2"
+# C++ optimisation. Model and harness: -O3 for this CPU. Measured in CPU time
+# per vector against -O2 (three alternating runs each, one process):
+# hexapod-8-8-8-8-5 350k -> 510k (-O3) -> 770k (-O3 -march=native) vectors/s;
+# the cache key then names the CPU, so a shared cache never hands a build to
+# a machine that cannot run it. The Verilator run-time library is not on the
+# hot path: portable -O2. Traced builds serve a diagnosis of a few vectors and
+# the mutation test's short checks: unoptimised, they compile in about half
+# the time and still run a few hundred thousand vectors/s.
+OPT_FAST = "-O3 -march=native"
+OPT_RUNTIME = "-O2"
 OPT_TRACE = "-O0"
 TRACE_CODES = {"fst": 1, "vcd": 2}  # VPLD_TRACE in harness.cpp
-PROBE_LIMIT = 4096  # vectors a run may probe (each probe record is a whole probe port)
+PROBE_LIMIT = 4096
+_GEN_LOCK = threading.Lock()  # vectors a run may probe (each probe record is a whole probe port)
 
 
 # --------------------------------------------------------------------------- packing
@@ -256,6 +264,20 @@ def _have_lz4_on(path: str) -> bool:
         return r.returncode == 0
 
 
+@lru_cache(maxsize=1)
+def _cpu_id() -> str:
+    """What ``-march=native`` depends on: the CPU model and its feature flags."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        keep = [ln for ln in lines if ln.startswith(("model name", "flags"))][:2]
+        text = "\n".join(keep)
+    except OSError:
+        import platform
+
+        text = platform.machine() + platform.processor()
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _compiler_version(env: dict[str, str]) -> str:
     r = subprocess.run(["g++", "--version"], capture_output=True, text=True, env=env, check=False)
     return (r.stdout.splitlines() or ["g++ ?"])[0]
@@ -283,16 +305,21 @@ def _runtime_dir(env: dict[str, str], versions: str, wave_format: str | None, op
 
 
 def _save_runtime(runtime: Path, obj_dir: Path) -> None:
+    """Keep the run-time objects of a finished build. Never replaces a saved set: a
+    concurrent build may be copying from it; one that saved first is as good."""
     objs = sorted(obj_dir.glob("verilated*.o"))
-    if not objs or (runtime / "ok").is_file():
+    if not objs or runtime.exists():
         return
+    tmp = Path(tempfile.mkdtemp(dir=runtime.parent, prefix=f".{runtime.name}.", suffix=".tmp"))
     try:
-        with staged_dir(runtime) as tmp:
-            for o in objs:
-                shutil.copy(o, tmp / o.name)
-            (tmp / "ok").write_text("\n".join(o.name for o in objs) + "\n")
-    except OSError:  # another process saved it first: theirs is as good
+        for o in objs:
+            shutil.copy(o, tmp / o.name)
+        (tmp / "ok").write_text("\n".join(o.name for o in objs) + "\n")
+        os.rename(tmp, runtime)  # fails if another build got there first
+    except OSError:
         pass
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _top_header(arch: Architecture, module: str, trace: str | None) -> str:
@@ -334,10 +361,12 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
     _check_compilers(env)
     wave_format = ("fst" if _have_lz4(env) else "vcd") if trace else None
     opt = OPT_TRACE if trace else OPT_FAST
+    runtime_opt = OPT_TRACE if trace else OPT_RUNTIME
     versions = _tool_versions(env) + " " + _compiler_version(env)
     key = hashlib.sha256("\0".join([
         arch.hw_hash, fault.key() if fault else "-", generator_fingerprint(),
-        hashlib.sha256(HARNESS.read_bytes()).hexdigest(), versions, wave_format or "-", opt,
+        hashlib.sha256(HARNESS.read_bytes()).hexdigest(), versions, wave_format or "-", opt, runtime_opt,
+        _cpu_id() if "-march=native" in opt else "-",
     ]).encode()).hexdigest()[:16]
     tag = ("-fault" if fault else "") + ("-trace" if trace else "")
     entry = cache_dir(CACHE) / f"{arch.name}{tag}-{key}"
@@ -346,8 +375,9 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
         return BulkBuild(arch, fault, trace, wave_format, info["module"], entry, info["build_seconds"], True)
 
     t0 = time.perf_counter()
-    with staged_dir(entry) as tmp:
-        module, text = probed_core_verilog(arch, fault=fault)
+    with staged_dir(entry, replace=False) as tmp:
+        with _GEN_LOCK:  # Amaranth and its Yosys run in this process: one elaboration at a time
+            module, text = probed_core_verilog(arch, fault=fault)
         (tmp / f"{module}.v").write_text(text)
         shutil.copy(HARNESS, tmp / "harness.cpp")
         (tmp / "bulk_top.h").write_text(_top_header(arch, module, wave_format))
@@ -355,7 +385,7 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
             "verilator", "--cc", "--exe",
             "--top-module", module, "--Mdir", str(tmp / "obj"), "-o", "harness",
             "--x-assign", "0", "--x-initial", "0", "-Wno-fatal", str(LINT_WAIVERS),
-            "-O3", "-CFLAGS", opt,
+            "-O3",
         ]
         if wave_format == "fst":
             cmd.append("--trace-fst")
@@ -363,7 +393,7 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
             cmd.append("--trace")
         cmd += [str(tmp / f"{module}.v"), str(tmp / "harness.cpp")]
         log = _run_logged(cmd, env, tmp / "build.log", module, "Verilator")
-        runtime = _runtime_dir(env, versions, wave_format, opt)
+        runtime = _runtime_dir(env, versions, wave_format, runtime_opt)
         reused = (runtime / "ok").is_file()
         if reused:
             now = time.time()
@@ -371,7 +401,7 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
                 shutil.copy(obj, tmp / "obj" / obj.name)
                 os.utime(tmp / "obj" / obj.name, (now, now))  # newer than the generated makefile
         make = ["make", "-C", str(tmp / "obj"), "-f", f"V{module}.mk", "-j", "2",
-                f"OPT_FAST={opt}", f"OPT_SLOW={'-O1' if opt != '-O0' else opt}", f"OPT_GLOBAL={opt}"]
+                f"OPT_FAST={opt}", f"OPT_SLOW={'-O1' if opt != '-O0' else opt}", f"OPT_GLOBAL={runtime_opt}"]
         log += _run_logged(make, env, tmp / "build.log", module, "C++ build", prefix=log)
         if not (tmp / "obj" / "harness").is_file():
             raise VpldError(f"the C++ build made no harness:\n{log[-2000:]}", field="build", value=module)
@@ -380,6 +410,26 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
         seconds = time.perf_counter() - t0
         (tmp / "ok").write_text(json.dumps({"module": module, "build_seconds": seconds, "key": key}) + "\n")
     return BulkBuild(arch, fault, trace, wave_format, module, entry, seconds, False)
+
+
+def build_many(requests: Sequence[tuple[Architecture | str, dict]], *, jobs: int = 4) -> list[BulkBuild]:
+    """Several builds at once: ``[(arch, {"fault": ..., "trace": ...}), ...]`` -> their BulkBuilds.
+
+    The C++ compiles run in parallel (each already uses ``make -j 2``); a
+    first build of each kind (traced or not) runs before the others so the
+    Verilator run-time library is compiled once, not by every build.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    results: dict[int, BulkBuild] = {}
+    first: dict[bool, int] = {}
+    for i, (_, kw) in enumerate(requests):
+        first.setdefault(bool(kw.get("trace", False)), i)
+    with ThreadPoolExecutor(max(1, jobs)) as pool:
+        for stage in (list(first.values()), [i for i in range(len(requests)) if i not in first.values()]):
+            futures = {i: pool.submit(build_bulk, requests[i][0], **requests[i][1]) for i in stage}
+            results.update({i: f.result() for i, f in futures.items()})
+    return [results[i] for i in range(len(requests))]
 
 
 # --------------------------------------------------------------------------- run

@@ -28,7 +28,7 @@ from __future__ import annotations
 from cocotb.triggers import ClockCycles, RisingEdge
 from cocotb.utils import get_sim_time
 
-from ..driver.bus import AsyncBus
+from ..driver.bus import AsyncBus, BusError, Write, _check_write
 
 CLOCK_NS = 20  # 50 MHz, the DE10-Nano fabric clock of the thesis's EHW
 RESPONSE_NAMES = {0: "okay", 1: "exokay", 2: "slverr", 3: "decerr"}
@@ -183,6 +183,38 @@ class MasterBus(_CycleBus):
     async def _write32(self, offset, value, strobe):
         r = await self.master.write(offset, [value], strobe)
         return RESPONSE_NAMES[r["resp"]]
+
+    async def execute(self, batch):
+        """On AXI, runs of full-word writes to consecutive offsets go as one INCR burst.
+
+        That is what the HPS bridge makes of a CPU's multi-word store (a CBS
+        written with memcpy), up to AXI3's 16 beats and never across a 4 KB
+        boundary. The slave answers a burst with its worst beat's response.
+        """
+        if not isinstance(self.master, AxiMaster):
+            return await super().execute(batch)
+        out: list = []
+        i, n = 0, len(batch)
+        while i < n:
+            op = batch[i]
+            if isinstance(op, Write) and op.strobe == 0xF:
+                j = i + 1
+                while (j < n and j - i < 16 and isinstance(batch[j], Write) and batch[j].strobe == 0xF
+                       and batch[j].offset == batch[j - 1].offset + 4 and batch[j].offset & 0xFFF):
+                    j += 1
+                if j - i > 1:
+                    for w in batch[i:j]:
+                        _check_write(w.offset, w.value, w.strobe)
+                    self.writes += j - i
+                    r = await self.master.write(op.offset, [w.value for w in batch[i:j]])
+                    if r["resp"] != 0:
+                        raise BusError(op.offset, RESPONSE_NAMES[r["resp"]], f"write burst of {j - i}")
+                    out += [None] * (j - i)
+                    i = j
+                    continue
+            out += await super().execute([op])
+            i += 1
+        return out
 
 
 class CocotbextAxiLiteBus(_CycleBus):

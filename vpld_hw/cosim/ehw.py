@@ -29,6 +29,7 @@ time and the round trip's; the timing model consumes these counts.
 
 from __future__ import annotations
 
+import os
 import secrets
 import shutil
 import tempfile
@@ -47,6 +48,10 @@ from ..errors import VpldError
 from ..evaluator import check_inputs
 
 BUS_DRIVERS = ("axi", "axi-lite", "avalon", "pio")
+# The default model when none is given: "bus" (the generated top level), or
+# "all" (the multi-bus model; the test suite sets it so every test shares one
+# C++ build per architecture).
+MODEL_ENV = "VPLD_HW_EHW_MODEL"
 TB_SERVER = "vpld_hw.cosim.tb_server"
 
 
@@ -64,6 +69,7 @@ class EhwCost:
     cycles: int
     commits: int
     sim_wall_s: float
+    sim_cpu_s: float  # CPU time of the simulator process: steadier than wall time on a shared machine
     wall_s: float
 
     def as_dict(self) -> dict[str, Any]:
@@ -86,7 +92,7 @@ class EhwSimEvaluator:
     backend = "ehw-sim"
 
     def __init__(self, arch: Architecture, *, bus: str = "axi", driver: str | None = None,
-                 fault: Any = None, model: str = "bus", start_timeout: float = 600.0) -> None:
+                 fault: Any = None, model: str | None = None, start_timeout: float = 600.0) -> None:
         from .runner import ALL_BUSES, build
 
         driver = driver or bus
@@ -99,6 +105,7 @@ class EhwSimEvaluator:
         self._conn = None
         self._thread: threading.Thread | None = None
         t0 = time.perf_counter()
+        model = model or os.environ.get(MODEL_ENV, "bus")
         if model not in ("bus", ALL_BUSES):
             raise VpldError(field="model", value=model, expected=f"'bus' (the generated top level) or '{ALL_BUSES}'")
         self.build = build(arch, bus if model == "bus" else ALL_BUSES, fault=fault)
@@ -196,7 +203,7 @@ class EhwSimEvaluator:
         N = x.shape[0] if vectors is None else vectors
         self.calls.append(EhwCost(
             self.backend, self.driver, P, N, cost["reads"], cost["writes"], cost["waited_clocks"],
-            cost["cycles"], cost["commits"], cost["sim_wall_s"], time.perf_counter() - t0,
+            cost["cycles"], cost["commits"], cost["sim_wall_s"], cost["sim_cpu_s"], time.perf_counter() - t0,
         ))
         return value
 
@@ -287,10 +294,19 @@ class EhwSimEvaluator:
             raise VpldError(field="inputs.shape", value=tuple(x.shape), expected=f"[P, {self.arch.inputs}]")
         return self.evaluate_grouped(configs, x[:, None])[:, 0]
 
+    def call(self, name: str, *args: Any) -> Any:
+        """One operation of the board driver on the simulated EHW: ``check_identity``,
+        ``write_cbs(cbs)``, ``commit()``, ``write_inputs(x)``, ``read_outputs()``,
+        ``evaluate_one(cbs, x)`` (raw codes, as :class:`vpld_hw.driver.vpld.VpldDriver` takes them)."""
+        if self._conn is None:
+            raise VpldError("the simulator is closed", field="ehw-sim", value=self.build.module)
+        self._conn.send(("call", name, args))
+        return self._recv()[1]
+
     def totals(self) -> dict[str, Any]:
         """Sum of every request's cost so far."""
         keys = ("configs", "vectors", "bus_reads", "bus_writes", "waited_clocks", "cycles", "commits",
-                "sim_wall_s", "wall_s")
+                "sim_wall_s", "sim_cpu_s", "wall_s")
         out: dict[str, Any] = {k: sum(getattr(c, k) for c in self.calls) for k in keys}
         out.update(requests=len(self.calls), backend=self.backend, bus=self.bus_kind, driver=self.driver)
         return out

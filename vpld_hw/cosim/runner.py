@@ -33,6 +33,7 @@ from ..cache import cache_dir, staged_dir
 from ..errors import VpldError
 
 TB_MODULE = "vpld_hw.cosim.tb_script"
+BUILD_OPTIONS = "public-depth-1"  # what _runner() changes in cocotb's build: part of the cache key
 BIG_VERILOG = 1_000_000  # bytes of generated Verilog above which the C++ is compiled without optimisation
 ALL_BUSES = "all"  # one model with the EHW behind every bus (vpld_hw.gen.top.MultiBusEHW)
 
@@ -110,9 +111,10 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
 
     env = verilator_env()
     _check_compilers(env)
+    wave_format = ("fst" if _trace_args(env) else "vcd") if waves else ""
     key = hashlib.sha256(
-        "\0".join([arch.hw_hash, bus, generator_fingerprint(), _tool_versions(env),
-                   "" if fault is None else fault.check(arch).key(), "waves" if waves else ""]).encode()
+        "\0".join([arch.hw_hash, bus, generator_fingerprint(), _tool_versions(env), BUILD_OPTIONS,
+                   "" if fault is None else fault.check(arch).key(), wave_format]).encode()
     ).hexdigest()[:16]
     root = cache_dir("verilator")
     entry = root / f"{arch.name}-{bus}{'' if fault is None else '-' + fault.kind}{'-waves' if waves else ''}-{key}"
@@ -120,13 +122,13 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
         manifest = json.loads((entry / "hdl" / "manifest.json").read_text())
         return Build(arch, bus, manifest["module"], entry)
 
-    with staged_dir(entry) as tmp:
+    with staged_dir(entry, replace=False) as tmp:
         hdl = tmp / "hdl"
         if bus == ALL_BUSES:
             module = _write_multibus(arch, hdl, fault)
         else:
             module = generate(arch, hdl, bus=bus, fault=fault).module
-        from cocotb_tools.runner import VerilatorControlFile, get_runner
+        from cocotb_tools.runner import VerilatorControlFile
 
         benv = dict(env)
         if (hdl / f"{module}.v").stat().st_size > BIG_VERILOG:
@@ -136,7 +138,7 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
             benv["MAKEFLAGS"] = (benv.get("MAKEFLAGS", "") + " OPT_FAST=-O0 OPT_SLOW=-O0").strip()
         try:
             with _environ(benv):  # the runner looks Verilator up on PATH
-                get_runner("verilator").build(
+                _runner().build(
                     sources=[VerilatorControlFile(hdl / "lint_waivers.vlt"), hdl / f"{module}.v"],
                     hdl_toplevel=module,
                     build_dir=tmp / "sim",
@@ -149,6 +151,27 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
             raise VpldError(f"Verilator build failed: {err}\n{log}", field="build", value=module) from None
         (tmp / "ok").write_text(key + "\n")
     return Build(arch, bus, module, entry)
+
+
+def _runner():
+    """cocotb's Verilator runner, building without ``--public-flat-rw``.
+
+    cocotb's runner makes every signal of the design public so a test can
+    reach internal nets; that keeps Verilator from optimising them away and
+    multiplies the C++ (and the simulation time) of the big fixed-point cores.
+    Our testbenches touch only the top level's ports, which stay public, and
+    the checker traces internal signals with the probed core (bulk mode).
+    """
+    from cocotb_tools.runner import Verilator
+
+    class PortsOnly(Verilator):
+        def _build_command(self):
+            cmds = super()._build_command()
+            i = cmds[0].index("--public-flat-rw")
+            cmds[0][i : i + 1] = ["--public-depth", "1"]  # the top level (its ports) stays visible to cocotb
+            return cmds
+
+    return PortsOnly()
 
 
 def _trace_args(env: dict[str, str]) -> list[str]:
@@ -174,7 +197,7 @@ def _write_multibus(arch: Architecture, hdl: Path, fault: Any) -> str:
 
 
 def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200,
-               wave: Path | None = None) -> list[dict]:
+               wave: Path | None = None, bus: str | None = None) -> list[dict]:
     """Run bus operations on the simulated EHW; returns one answer per operation.
 
     Operations (``op`` key): ``read`` {addr}, ``write`` {addr, data, strb?},
@@ -184,6 +207,7 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
     ``pio_get`` {port}, ``wait`` {cycles}. An operation whose handshake does not
     complete within ``timeout_cycles`` answers ``{"timeout": true}``. ``wave``:
     where to put the FST waveform of the run (needs a ``build(..., waves=True)``).
+    ``bus``: which bus to drive on a multi-bus build (default: the build's).
     """
     from cocotb_tools.runner import get_runner
 
@@ -193,7 +217,10 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
     with tempfile.TemporaryDirectory(prefix="vpld-tb-") as tmp:
         plan = Path(tmp) / "plan.json"
         result = Path(tmp) / "result.json"
-        plan.write_text(json.dumps({"bus": b.bus, "ops": ops, "timeout": timeout_cycles}))
+        bus = bus or b.bus
+        if bus == ALL_BUSES:
+            raise VpldError(field="bus", value=bus, expected="the bus to drive on a multi-bus build (axi, avalon, pio)")
+        plan.write_text(json.dumps({"bus": bus, "ops": ops, "timeout": timeout_cycles}))
         with _environ(env):
             xml = get_runner("verilator").test(
                 test_module=TB_MODULE,

@@ -13,11 +13,13 @@ Requests (tuples, pickled by multiprocessing.connection):
 * ``("grouped", configs, inputs)`` -> ``[P, V, outputs]``, configuration p on its
   own vectors ``inputs[p]`` (``[P, V, inputs]``; V = 1 for closed-loop tasks)
 * ``("identity",)`` -> the identification registers read
+* ``("call", name, args)`` -> one driver operation (``write_cbs``, ``commit``,
+  ``write_inputs``, ``read_outputs``, ``evaluate_one``, ``check_identity``)
 * ``("close",)`` -> ends the test
 
 Each answer is ``("ok", value, cost)`` or ``("error", kind, message)``; the
 cost holds the bus reads / writes, waited and simulated clock cycles, commits,
-and the wall time the simulator spent.
+the wall and CPU time the simulator spent.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from cocotb.clock import Clock
 from ..driver.bus import DriverError
 from ..driver.vpld import AsyncVpldDriver
 from .drivers import CLOCK_NS, make_bus
+
+
+DRIVER_CALLS = ("check_identity", "write_cbs", "commit", "write_inputs", "read_outputs", "evaluate_one")
 
 
 def _delta(before: dict, after: dict) -> dict:
@@ -70,7 +75,7 @@ async def serve(dut):
         if req[0] == "close":
             conn.send(("ok", None, {}))
             break
-        before, commits, t0 = bus.counts(), drv.commits, time.perf_counter()
+        before, commits, t0, c0 = bus.counts(), drv.commits, time.perf_counter(), time.process_time()
         drv.calls.clear()  # the costs travel back with the answer
         try:
             if req[0] == "evaluate":
@@ -80,12 +85,15 @@ async def serve(dut):
                 value = np.stack([(await drv.evaluate(cfg[p : p + 1], x[p]))[0] for p in range(len(cfg))])
             elif req[0] == "identity":
                 value = await drv.check_identity()
+            elif req[0] == "call" and req[1] in DRIVER_CALLS:  # one driver operation, as a board program makes it
+                value = await getattr(drv, req[1])(*req[2])
             else:
                 raise ValueError(f"unknown request {req[0]!r}")
         except (DriverError, ValueError) as err:
             conn.send(("error", type(err).__name__, str(err)))
             continue
         cost = _delta(before, bus.counts())
-        cost.update(commits=drv.commits - commits, sim_wall_s=time.perf_counter() - t0)
+        cost.update(commits=drv.commits - commits, sim_wall_s=time.perf_counter() - t0,
+                    sim_cpu_s=time.process_time() - c0)
         conn.send(("ok", value, cost))
     conn.close()

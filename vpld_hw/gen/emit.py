@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -69,7 +70,44 @@ def multibus_verilog(arch: Architecture, *, fault: Fault | None = None) -> tuple
     from .top import MultiBusEHW
 
     name = f"vpld_{arch.name.replace('-', '_')}_allbus"
-    return name, back.convert(MultiBusEHW(arch, fault=fault), name=name, emit_src=False)
+    return name, _share_core(back.convert(MultiBusEHW(arch, fault=fault), name=name, emit_src=False), name)
+
+
+_MODULE = re.compile(r"^module (\S+) \(([^)]*)\);$", re.M)
+
+
+def _share_core(text: str, top: str) -> str:
+    """One core module for all the buses' EHWs of a multi-bus model.
+
+    Amaranth writes a copy of the (identical) core hierarchy for each bus;
+    for the big fixed-point cores that triples megabytes of C++. The buses'
+    EHWs instantiate the core with named ports, so every bus after the first
+    instantiates the first one's core module instead, and its own copy goes.
+    Skipped (the text returned unchanged) if the copies' ports differ.
+    """
+    from .regmap import BUSES
+
+    heads = {m.group(1): {p.strip() for p in m.group(2).split(",")} for m in _MODULE.finditer(text)}
+    first = f"\\{top}.{BUSES[0]}.core"
+    if first not in heads:
+        return text
+    blocks = re.split(r"(?m)^(?=module )", text)
+    keep, drop = [], {}
+    for bus in BUSES[1:]:
+        other = f"\\{top}.{bus}.core"
+        if heads.get(other) != heads[first]:
+            return text
+        drop[bus] = other
+    out = []
+    for block in blocks:
+        m = _MODULE.match(block)
+        name = m.group(1) if m else None
+        if name is not None and any(name == d or name.startswith(d + ".") for d in drop.values()):
+            continue
+        for d in drop.values():
+            block = block.replace(f"  {d}  core (", f"  {first}  core (")
+        out.append(block)
+    return "".join(out)
 
 
 def probed_core_verilog(arch: Architecture, *, fault: Fault | None = None) -> tuple[str, str]:
