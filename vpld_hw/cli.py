@@ -105,6 +105,32 @@ def _dump(obj: Any) -> str:
     return json.dumps(obj, indent=2) + "\n"
 
 
+def run_bench(args: argparse.Namespace, measure) -> int:
+    """The shared shape of every `vpld-hw bench <what>`: progress, JSON, a table.
+
+    ``measure(progress)`` returns the report, with ``targets`` ({name: {value,
+    target, met}}) and ``ratios`` ({name: value}); ``progress(text)`` shows
+    what is being measured. ``--json OUT`` is checked before anything runs.
+    """
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    out_path = _out_path(args.json, "--json") if getattr(args, "json", None) else None
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+        rep = measure(lambda m: bar.update(task, description=m))
+    if out_path:
+        _write_text(out_path, _dump(rep))
+    t = Table("measure", "value", "target / thesis", "met")
+    for name, tgt in rep["targets"].items():
+        v = tgt["value"]
+        t.add_row(name, "-" if v is None else f"{v:.4g}", str(tgt["target"]), "yes" if tgt["met"] else "NO")
+    for name, v in rep.get("ratios", {}).items():
+        t.add_row(name, "-" if v is None else f"{v:.3g}x", "", "")
+    _console().print(t)
+    return 0
+
+
 # ----------------------------------------------------------------------------- commands
 
 
@@ -306,7 +332,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 
 # Modules that add `evolve <task>` / `validate <task>` / `bench <task>` commands
 # through add_commands(groups, arch_help); a new task appends its module here.
-TASK_CLIS = ("cli_evolve",)
+TASK_CLIS = ("cli_cosim", "cli_evolve", "cli_charrec", "cli_nav2wd", "cli_melanoma")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -113,10 +113,14 @@ def run_cosim_bench(*, quick: bool = False, seed: int = 0, progress: Callable[[s
         "machine": {"cpus": os.cpu_count()},
         "verilator_build": builds,
         "buses": buses,
-        "soft_vectors_per_second": soft_vps,
+        # one soft call per configuration on its own 10 vectors: the closed-loop shape, dominated by
+        # the call overhead (a whole population on shared vectors runs at millions of vectors/s)
+        "soft_vectors_per_second_one_call_per_configuration": soft_vps,
         "bulk": bulk,
         "targets": {
             "axi_vectors_per_second": {"value": axi, "target": f">= {TARGET_AXI}", "met": axi >= TARGET_AXI},
+            "axi_vectors_per_cpu_second": {"value": buses["axi"]["vectors_per_cpu_second"], "target": f">= {TARGET_AXI}",
+                                           "met": buses["axi"]["vectors_per_cpu_second"] >= TARGET_AXI},
             "bulk_vectors_per_second": {"value": bulk_vps, "target": f">= {TARGET_BULK}",
                                         "met": bulk_vps is not None and bulk_vps >= TARGET_BULK},
             "all_agree": {"value": float(all(b["agrees_with_soft"] for b in buses.values())), "target": "1",
@@ -127,6 +131,6 @@ def run_cosim_bench(*, quick: bool = False, seed: int = 0, progress: Callable[[s
             "pio_over_axi": buses["pio"]["vectors_per_second"] / axi,
             "avalon_over_axi": buses["avalon"]["vectors_per_second"] / axi,
             "bulk_over_axi": None if bulk_vps is None else bulk_vps / axi,
-            "soft_over_axi": soft_vps / axi,
+            "soft_one_call_per_configuration_over_axi": soft_vps / axi,
         },
     }

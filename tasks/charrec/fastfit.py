@@ -1,0 +1,237 @@
+"""The GA's hot path on the ``soft`` backend: controller + grouping + eq. 5.1-5.4 in one numba pass.
+
+Same definitions as the Evaluator path (``fitness.score(fitness.group(ctl.outputs(...)))``);
+the tests hold both equal bit for bit. What makes them fast:
+
+* D-VPLD: all 26 letters are one 64-bit word per signal (letter i is bit i), so
+  a FAB is ~45 bitwise operations for the whole training set (the truth-table
+  kernel of vpld_hw.soft.lut); a letter's grouped value is its bit count c in
+  the group over three, so the softmax numerators ``exp(c/3 - M/3)`` come from
+  a 4 x 4 table computed with the very expression :func:`.fitness.exp_row` uses.
+* F-VPLD: the soft evaluator's generated float kernel (one FE dispatch per FAB
+  serves all 26 letters), without the per-call validation.
+* ANN: weights decoded once per genome through a 201-entry table (the values
+  of ``(g - 100) / 100``); per letter only the lit pixels and the active ReLU
+  units are summed (exactly, see :func:`_ann_kernel`), vectorised across neurons.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ...ann import ACTIVATIONS, GENE_LIMIT, activate
+from ...soft.bits import pack_samples
+from ...soft.lut import _mux_tree, _row, lut_tables
+from .fitness import _group_max, _group_mean, _score, exp_row, terms
+
+__all__ = ["FlatFitness", "flat_fitness"]
+
+
+@njit(cache=True, nogil=True)
+def _exp_table(k):
+    """t[M, c] = exp(c/k - M/k): exp_row's numerator for a group mean c/k when the row's maximum is M/k.
+
+    c/k and M/k are formed as _group_mean forms them (a float sum of bits, divided by k).
+    """
+    t = np.zeros((k + 1, k + 1))
+    for M in range(k + 1):
+        for c in range(M + 1):
+            t[M, c] = math.exp(float(c) / k - float(M) / k)
+    return t
+
+
+@njit(cache=True, nogil=True)
+def _dvpld_kernel(cfg, fab_src, masks, x_words, k, n_groups, labels, etab, tie_first, out):
+    """cfg [P, F, 5] int32 -> fitness [P]; sample n (at most 64) is bit n of every signal word."""
+    P, NF, k1 = cfg.shape
+    km = k1 - 1
+    n_in = x_words.shape[0]
+    N = labels.shape[0]
+    first = 1 + n_in + NF - n_groups * k
+    sig = np.zeros(1 + n_in + NF, dtype=np.uint64)
+    sig[1 : 1 + n_in] = x_words
+    cnt = np.empty(n_groups, dtype=np.int64)
+    e = np.empty(n_groups)
+    x = np.empty(n_groups)
+    one = np.uint64(1)
+    for p in range(P):
+        for f in range(NF):
+            base = fab_src[f, 0]
+            ns = fab_src[f, 1]
+            a = sig[_row(cfg, p, f, 0, km, base, ns)]
+            b = sig[_row(cfg, p, f, 1, km, base, ns)]
+            c = sig[_row(cfg, p, f, 2, km, base, ns)]
+            d = sig[_row(cfg, p, f, 3, km, base, ns)]
+            sig[1 + n_in + f] = _mux_tree(masks, cfg[p, f, km], a, b, c, d)
+        acc = 0.0
+        for n in range(N):
+            sh = np.uint64(n)
+            M = 0
+            for g in range(n_groups):
+                cg = 0
+                for r in range(k):
+                    cg += int((sig[first + g * k + r] >> sh) & one)
+                cnt[g] = cg
+                M = max(M, cg)
+            for g in range(n_groups):
+                e[g] = etab[M, cnt[g]]
+            v, _ = terms(e, labels[n], x, tie_first)
+            acc += v
+        out[p] = acc
+
+
+@njit(cache=True, nogil=True)
+def _weight_table():
+    """The 201 weight values exactly as vpld_hw.ann._layer decodes a gene: (g - 100) / 100.0."""
+    t = np.empty(201)
+    for g in range(201):
+        t[g] = (g - 100) / 100.0
+    return t
+
+
+@njit(cache=True, nogil=True)
+def _ann_kernel(flat, sizes, goffs, acts, scales, wtab, x, k, use_max, labels, first, out):
+    """ANN genomes flat [P, genes] -> fitness [P] on images x [N, inputs].
+
+    Neuron j of layer l reads genes goffs[l] + j (m + 1) ...: m weights then the bias.
+    vpld_hw.ann._layer computes acc = bias, then acc += w_i a_i in input order; here
+    the terms with a_i == 0 are skipped, which leaves acc unchanged bit for bit (w * 0
+    is +-0, and acc is never -0: it starts at a bias (g - 100) / 100, never -0, and a
+    sum that cancels rounds to +0). Per letter the sums then run over only the lit
+    pixels and the active ReLU units, vectorised across the neurons of the layer.
+    """
+    P = flat.shape[0]
+    N = x.shape[0]
+    L = sizes.shape[0] - 1
+    width = 0
+    wsize = 0
+    for l in range(L + 1):
+        width = max(width, sizes[l])
+    for l in range(L):
+        wsize = max(wsize, sizes[l] * sizes[l + 1])
+    wt = np.empty((L, wsize))  # layer l: W transposed, wt[l, i n + j] = weight of input i in neuron j
+    bs = np.empty((L, width))
+    a = np.empty(width)
+    acc = np.empty(width)
+    n_groups = sizes[L] // k
+    z = np.empty(n_groups)
+    e = np.empty(n_groups)
+    xs = np.empty(n_groups)
+    for p in range(P):
+        for l in range(L):
+            m = sizes[l]
+            n = sizes[l + 1]
+            for j in range(n):
+                row = goffs[l] + j * (m + 1)
+                for i in range(m):
+                    wt[l, i * n + j] = wtab[flat[p, row + i]]
+                bs[l, j] = wtab[flat[p, row + m]]
+        total = 0.0
+        for s in range(N):
+            for i in range(sizes[0]):
+                a[i] = x[s, i]
+            for l in range(L):
+                m = sizes[l]
+                n = sizes[l + 1]
+                act = acts[l]
+                sc = scales[l]
+                for j in range(n):
+                    acc[j] = bs[l, j]
+                for i in range(m):
+                    v = a[i]
+                    if v != 0.0:
+                        o = i * n
+                        for j in range(n):
+                            acc[j] += wt[l, o + j] * v
+                for j in range(n):
+                    a[j] = sc * activate(act, acc[j])
+            for g in range(n_groups):
+                if use_max:
+                    mx = a[g * k]
+                    for r in range(1, k):
+                        mx = max(mx, a[g * k + r])
+                    z[g] = mx
+                else:
+                    sm = 0.0
+                    for r in range(k):
+                        sm += a[g * k + r]
+                    z[g] = sm / k
+            exp_row(z, e)
+            v, _ = terms(e, labels[s], xs, first)
+            total += v
+        out[p] = total
+
+
+class FlatFitness:
+    """Batch fitness on the GA's flat genomes (``takes_flat``: see vpld_hw.evolve.run); also takes a genome dict."""
+
+    takes_flat = True
+
+    def __init__(self, run, spec) -> None:
+        self._run = run
+        self.spec = spec
+
+    def __call__(self, batch) -> np.ndarray:
+        flat = batch if isinstance(batch, np.ndarray) else self.spec.flatten(batch)
+        out = np.empty(flat.shape[0])
+        self._run(np.ascontiguousarray(flat, dtype=np.int32), out)
+        return out
+
+
+def flat_fitness(ctl, x: np.ndarray, labels: np.ndarray) -> FlatFitness | None:
+    """The fused fitness of ``ctl`` on images ``x`` [N, 35] with ``labels`` [N], or None where there is none
+    (a backend other than ``soft``, more than 64 samples for the D-VPLD, a FE wider than four inputs)."""
+    k = ctl.cfg.group_size
+    first = ctl.cfg.tie == "first"
+    lab = np.ascontiguousarray(labels, dtype=np.int64)
+    if ctl.kind == "ann":
+        net = ctl.net
+        sizes = np.array([net.inputs, *net.layers], dtype=np.int64)
+        goffs = np.array(ctl.spec._offsets[: len(net.layers)], dtype=np.int64)
+        acts = np.array([ACTIVATIONS.index(a) for a in net.activations], dtype=np.int64)
+        scales = np.array([1.0] * (len(net.layers) - 1) + [net.output_scale])
+        wtab = _weight_table()
+        assert wtab.shape[0] == GENE_LIMIT
+        xa = np.ascontiguousarray(x, dtype=np.float64)
+        use_max = ctl.how == "max"
+
+        def run_ann(flat, out):
+            _ann_kernel(flat, sizes, goffs, acts, scales, wtab, xa, k, use_max, lab, first, out)
+
+        return FlatFitness(run_ann, ctl.spec)
+    if ctl.backend != "soft":
+        return None
+    arch, soft = ctl.arch, ctl.ev
+    shape = (arch.n_fabs, arch.muxes + 1)
+    n_groups = arch.outputs // k
+    if arch.datatype == "digital":
+        if arch.table.arity > 4 or arch.muxes > 4 or lab.shape[0] > 64 or ctl.how != "mean":
+            return None
+        masks = lut_tables(arch.table, arch.fe_bits)[1]
+        x_words = np.ascontiguousarray(pack_samples(ctl.inputs(x))[:, 0])
+        fab_src = np.ascontiguousarray(soft.fab_src, dtype=np.int64)
+        etab = _exp_table(k)
+
+        def run_d(flat, out):
+            cfg = flat.reshape(flat.shape[0], *shape)
+            _dvpld_kernel(cfg, fab_src, masks, x_words, k, n_groups, lab, etab, first, out)
+
+        return FlatFitness(run_d, ctl.spec)
+    if soft.dtype != np.float64:
+        return None
+    kernel = soft._kernels.run_f64
+    xT = np.ascontiguousarray(ctl.inputs(x).T)
+    group = _group_mean if ctl.how == "mean" else _group_max
+
+    def run_f(flat, out):
+        cfg = flat.reshape(flat.shape[0], *shape)
+        y = np.empty((cfg.shape[0], xT.shape[1], arch.outputs))
+        kernel(cfg, soft.fab_src, soft.layer_start, xT, y)
+        z = np.empty((cfg.shape[0], xT.shape[1], n_groups))
+        group(y, k, z)
+        _score(z, lab, first, out)
+
+    return FlatFitness(run_f, ctl.spec)

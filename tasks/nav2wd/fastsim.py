@@ -1,0 +1,281 @@
+"""The GA's hot path: a whole population x all starts x all control steps in one numba kernel.
+
+Controllers, sensors, kinematics, collisions and fitness accumulators all run
+inside the kernel (parallel over individual x start). It is equal bit for bit
+to the step-by-step Evaluator path of :mod:`.stepsim` (tested): the physics
+are the same functions (:mod:`.physics`), the D-VPLD is the truth-table form
+of vpld_hw.soft.lut (out-of-range mux selections read the constant-0 row, FE
+codes without a function give 0), the F-VPLD repeats the generated
+``arith21-clamp2`` kernel's expressions operation for operation, and the ANN
+repeats vpld_hw.ann._layer.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .physics import NA, NS, NT, RUNNING, advance, rpm_float, rpm_sign_magnitude, sense, start_episode, terms, thermometer
+
+__all__ = ["simulate_flat", "FUSED_TABLES"]
+
+# the float FE tables whose functions the kernel repeats (others take the Evaluator path)
+FUSED_TABLES = ("arith21-clamp2",)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _clamp2(v):
+    return 2.0 if v >= 2.0 else (-2.0 if v <= -2.0 else v)
+
+
+@njit(cache=True, nogil=True)
+def _arith21(lam, A, B, C, D):
+    """Table 4-18 with f = clamp to [-2, 2] (eq. 4.49), in the generated kernel's operation order."""
+    if lam == 0:
+        v = (A + B) * (C - D)
+    elif lam == 1:
+        v = ((A + B) + C) + D
+    elif lam == 2:
+        v = -(((A + B) + C) + D)
+    elif lam == 3:
+        v = ((A * B) * C) * D
+    elif lam == 4:
+        v = -(((A * B) * C) * D)
+    elif lam == 5:
+        v = (A + B) * (C + D)
+    elif lam == 6:
+        v = (A + C) * (B + D)
+    elif lam == 7:
+        v = (A + D) * (B + C)
+    elif lam == 8:
+        v = (A + B) - (C + D)
+    elif lam == 9:
+        v = (A + C) - (B + D)
+    elif lam == 10:
+        v = (A + D) - (B + C)
+    elif lam == 11:
+        v = (((-A) + B) + C) + D
+    elif lam == 12:
+        v = ((A + (-B)) + C) + D
+    elif lam == 13:
+        v = ((A + B) + (-C)) + D
+    elif lam == 14:
+        v = ((A + B) + C) + (-D)
+    elif lam == 15:
+        v = (A * B) + (C * D)
+    elif lam == 16:
+        v = (A * C) + (B * D)
+    elif lam == 17:
+        v = (A * D) + (B * C)
+    elif lam == 18:
+        v = (A * B) - (C * D)
+    elif lam == 19:
+        v = (A * C) - (B * D)
+    elif lam == 20:
+        v = (A * D) - (B * C)
+    else:
+        return 0.0  # a code without a function (vpld_hw.cbs)
+    return _clamp2(v)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _row(flat, p, at, j, k, base, n):
+    if j >= k:
+        return 0
+    s = flat[p, at + j]
+    return base + s if s >= 0 and s < n else 0
+
+
+@njit(cache=True, nogil=True)
+def _dvpld_program(flat, p, off, k1, fab_src, tt, prog):
+    """Resolve one unit's CBS into prog [F, 5]: four signal rows and the truth table per FAB."""
+    k = k1 - 1
+    for f in range(prog.shape[0]):
+        at = off + f * k1
+        base = fab_src[f, 0]
+        n = fab_src[f, 1]
+        for j in range(4):
+            prog[f, j] = _row(flat, p, at, j, k, base, n)
+        code = flat[p, at + k]
+        prog[f, 4] = tt[code] if code >= 0 and code < tt.shape[0] else 0
+
+
+@njit(cache=True, nogil=True)
+def _dvpld_rpm(prog, xb, sig, max_rpm):
+    """One D-VPLD unit on input bits xb -> RPM (eq. 4.48)."""
+    nf = prog.shape[0]
+    n_in = xb.shape[0]
+    sig[0] = 0
+    for i in range(n_in):
+        sig[1 + i] = xb[i]
+    for f in range(nf):
+        m = sig[prog[f, 0]] | (sig[prog[f, 1]] << 1) | (sig[prog[f, 2]] << 2) | (sig[prog[f, 3]] << 3)
+        sig[1 + n_in + f] = (prog[f, 4] >> m) & 1
+    o = 1 + n_in + nf - 4
+    return rpm_sign_magnitude(int(sig[o]), int(sig[o + 1]), int(sig[o + 2]), int(sig[o + 3]), max_rpm)
+
+
+@njit(cache=True, nogil=True)
+def _fvpld_out(flat, p, off, k1, fab_src, x, sig):
+    """One F-VPLD unit (float64) on inputs x -> its output (as vpld_hw's one_f64 kernel)."""
+    k = k1 - 1
+    nf = fab_src.shape[0]
+    n_in = x.shape[0]
+    sig[0] = 0.0
+    for i in range(n_in):
+        sig[1 + i] = x[i]
+    for f in range(nf):
+        at = off + f * k1
+        base = fab_src[f, 0]
+        n = fab_src[f, 1]
+        A = sig[_row(flat, p, at, 0, k, base, n)]
+        B = sig[_row(flat, p, at, 1, k, base, n)]
+        C = sig[_row(flat, p, at, 2, k, base, n)]
+        D = sig[_row(flat, p, at, 3, k, base, n)]
+        sig[1 + n_in + f] = _arith21(flat[p, at + k], A, B, C, D)
+    return sig[n_in + nf]
+
+
+@njit(cache=True, nogil=True)
+def _ann_out(flat, p, o1, o2, x, hid):
+    """One ANN unit n-H-1, tanh (as vpld_hw.ann._layer: bias first, then w_i x_i in order)."""
+    m = x.shape[0]
+    H = hid.shape[0]
+    for j in range(H):
+        row = o1 + j * (m + 1)
+        acc = (flat[p, row + m] - 100) / 100.0
+        for i in range(m):
+            acc += ((flat[p, row + i] - 100) / 100.0) * x[i]
+        hid[j] = math.tanh(acc)
+    acc = (flat[p, o2 + H] - 100) / 100.0
+    for i in range(H):
+        acc += ((flat[p, o2 + i] - 100) / 100.0) * hid[i]
+    return math.tanh(acc)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_dirs, boxes, explorable, starts,
+                noise, out, traj, record):
+    P = flat.shape[0]
+    S = starts.shape[0]
+    T = noise.shape[1]
+    nsens = sidx.shape[0]
+    n_in = 2 + (4 * nsens if kind == 0 else nsens)
+    nf = fab_src.shape[0]
+    max_rpm = par[19]
+    for q in prange(P * S):
+        p = q // S
+        s = q % S
+        st = np.empty(NS)
+        acc = np.empty(NA)
+        visited = np.zeros(explorable.shape, dtype=np.bool_)
+        near = np.zeros(boxes.shape[0], dtype=np.bool_)
+        r = np.empty(8)
+        xf = np.empty(n_in)
+        xb = np.zeros(n_in, dtype=np.uint8)
+        sig8 = np.zeros(1 + n_in + nf, dtype=np.uint8)
+        sigf = np.zeros(1 + n_in + nf)
+        hid = np.empty(hidden)
+        prog_l = np.zeros((nf, 5), dtype=np.int64)
+        prog_r = np.zeros((nf, 5), dtype=np.int64)
+        if kind == 0:
+            _dvpld_program(flat, p, offs[0], k1, fab_src, tt, prog_l)
+            _dvpld_program(flat, p, offs[1], k1, fab_src, tt, prog_r)
+        start_episode(starts[s], par, explorable, st, acc, visited)
+        if record:
+            for c in range(4):
+                traj[p, s, 0, c] = st[c]
+        last = 0
+        last_key = -1
+        rl = 0.0
+        rr = 0.0
+        for t in range(T):
+            sees = sense(st, par, ir_dirs, boxes, near, noise[s, t], r)
+            if kind == 0:
+                xb[0] = 0
+                xb[1] = 1
+                key = 0
+                for j in range(nsens):
+                    thermometer(r[sidx[j]], xb, 2 + 4 * j)
+                    for b in range(4):
+                        key = (key << 1) | xb[2 + 4 * j + b]
+                # the D-VPLD is a function of its input bits: while they stay the same (open
+                # space reads 1111 on every beam) its last outputs still hold
+                if key != last_key:
+                    rl = _dvpld_rpm(prog_l, xb, sig8, max_rpm)
+                    rr = _dvpld_rpm(prog_r, xb, sig8, max_rpm)
+                    last_key = key
+            else:
+                xf[0] = 0.0
+                xf[1] = 1.0
+                for j in range(nsens):
+                    xf[2 + j] = r[sidx[j]]
+                if kind == 1:
+                    rl = rpm_float(_fvpld_out(flat, p, offs[0], k1, fab_src, xf, sigf), 2.0, max_rpm)
+                    rr = rpm_float(_fvpld_out(flat, p, offs[1], k1, fab_src, xf, sigf), 2.0, max_rpm)
+                else:
+                    rl = rpm_float(_ann_out(flat, p, offs[0], offs2[0], xf, hid), 1.0, max_rpm)
+                    rr = rpm_float(_ann_out(flat, p, offs[1], offs2[1], xf, hid), 1.0, max_rpm)
+            advance(st, acc, rl, rr, sees, par, boxes, explorable, visited)
+            last = t + 1
+            if record:
+                for c in range(4):
+                    traj[p, s, t + 1, c] = st[c]
+            if st[3] != RUNNING:
+                break
+        if record:
+            for t in range(last + 1, T + 1):
+                for c in range(4):
+                    traj[p, s, t, c] = st[c]
+        terms(acc, par, out[p, s])
+
+
+def simulate_flat(ctl, arena, flat: np.ndarray, noise: np.ndarray, *, record: bool = False):
+    """Fused simulation of genomes flat [P, G] (the GA's flat layout) with noise [S, T, 8].
+
+    Returns terms [P, S, NT] (column 0 the fitness) and, with ``record``, the
+    states [P, S, T+1, 4] (x, y, theta, status) after every step.
+    """
+    from .physics import ir_dirs, params
+
+    k = ctl.kind
+    flat = np.ascontiguousarray(flat, dtype=np.int32)
+    P = flat.shape[0]
+    S, T = arena.n_starts, arena.steps
+    par = params(ctl.cfg, arena)
+    kind = {"dvpld": 0, "fvpld": 1, "ann": 2}[k]
+    if k == "ann":
+        offs = np.array([ctl.offsets[f"{u}.L1"] for u in ("left", "right")], dtype=np.int64)
+        offs2 = np.array([ctl.offsets[f"{u}.L2"] for u in ("left", "right")], dtype=np.int64)
+        fab_src = np.zeros((1, 2), dtype=np.int64)
+        k1 = 1
+        hidden = ctl.cfg.ann_hidden
+    else:
+        if k == "fvpld" and ctl.arch.table.name not in FUSED_TABLES:
+            raise ValueError(f"no fused kernel for FE table {ctl.arch.table.name!r}")
+        from ...soft.vpld import fab_sources
+
+        offs = np.array([ctl.offsets["left"], ctl.offsets["right"]], dtype=np.int64)
+        offs2 = offs
+        fab_src = np.ascontiguousarray(fab_sources(ctl.arch), dtype=np.int64)
+        k1 = ctl.arch.muxes + 1
+        hidden = 1
+    tt = _truth_tables(ctl) if k == "dvpld" else np.zeros(1, dtype=np.int64)
+    out = np.zeros((P, S, NT))
+    traj = np.zeros((P, S, T + 1, 4) if record else (1, 1, 1, 4))
+    _population(kind, flat, offs, offs2, fab_src, k1, tt, ctl.sensors, hidden, par,
+                ir_dirs(ctl.cfg), np.ascontiguousarray(arena.boxes),
+                arena.explorable, np.ascontiguousarray(arena.starts), np.ascontiguousarray(noise, dtype=np.float64),
+                out, traj, record)
+    return (out, traj) if record else out
+
+
+def _truth_tables(ctl) -> np.ndarray:
+    tt = getattr(ctl, "_tt", None)
+    if tt is None:
+        from ...soft.lut import lut_tables
+
+        tt = ctl._tt = lut_tables(ctl.arch.table, ctl.arch.fe_bits)[0].astype(np.int64)
+    return tt

@@ -1,0 +1,325 @@
+"""`vpld-hw evolve nav2wd`, `vpld-hw validate nav2wd`, `vpld-hw bench nav2wd` (thesis section 4.2).
+
+Bad input (unknown task or controller, an arena with a start inside an
+obstacle, a genome for another task or controller, a backend the controller
+cannot use) raises VpldError before any output is written: exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import VpldError
+
+TASK_CHOICES = ("oa", "lf", "oalf")
+CONTROLLER_CHOICES = ("dvpld", "fvpld", "ann")
+
+
+def _out_dir(path: str, option: str = "--out") -> Path:
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise VpldError("exists and is not a directory", field=option, value=path, expected="a directory path")
+    if not p.parent.exists():
+        raise VpldError("parent directory does not exist", field=option, value=path)
+    return p
+
+
+def _choice(value: str, choices: tuple, option: str) -> str:
+    if value not in choices:
+        raise VpldError(field=option, value=value, expected=" | ".join(choices))
+    return value
+
+
+def _shorten(arena, cfg, duration: float | None, starts: int | None):
+    """The arena with a shorter run (--duration) and / or only its first --starts starts."""
+    if duration is not None:
+        steps = round(duration / cfg.dt)
+        if steps < 1 or abs(steps * cfg.dt - duration) > 1e-9:
+            raise VpldError(field="--duration", value=duration, expected=f"a positive multiple of {cfg.dt} s")
+        arena = dataclasses.replace(arena, duration_s=float(duration), steps=steps)
+    if starts is not None:
+        if starts > arena.n_starts:
+            raise VpldError(field="--starts", value=starts, expected=f"at most {arena.n_starts} ({arena.name})")
+        arena = dataclasses.replace(arena, starts=arena.starts[:starts].copy())
+    return arena
+
+
+def _backend_checks(ctl, backend: str, bus: str) -> None:
+    from .backends import BACKENDS, BUSES
+
+    _choice(backend, BACKENDS, "--backend")
+    _choice(bus, BUSES, "--bus")
+    if ctl.kind == "ann" and backend != "soft":
+        raise VpldError(field="--backend", value=backend, expected="soft for the ANN controller (it has no hardware)")
+
+
+def _needs_evaluator(ctl, backend: str) -> bool:
+    """The step-by-step Evaluator path: any backend but soft, or a float FE table the fused kernel lacks."""
+    from .tasks.nav2wd.fastsim import FUSED_TABLES
+
+    if ctl.arch is None:
+        return False
+    if backend == "soft-fixed" and ctl.arch.datatype == "digital":
+        return False  # soft-fixed of a digital VPLD is soft (vpld_hw.backends)
+    return backend != "soft" or (ctl.arch.datatype == "float" and ctl.arch.table.name not in FUSED_TABLES)
+
+
+def _move_in(tmp: Path, out: Path, names) -> None:
+    out.mkdir(exist_ok=True)
+    for name in names:
+        os.replace(tmp / name, out / name)
+
+
+# ----------------------------------------------------------------------------- evolve
+
+
+def cmd_evolve(args: argparse.Namespace) -> int:
+    from contextlib import nullcontext
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .backends import open_evaluator
+    from .evolve import report, save_genome
+    from .tasks.nav2wd.arena import task_arena
+    from .tasks.nav2wd.config import load_config
+    from .tasks.nav2wd.controllers import make_controller
+    from .tasks.nav2wd.evolution import evolve_runs, score_genome
+    from .tasks.nav2wd.plots import plot_trajectories
+
+    task = _choice(args.task, TASK_CHOICES, "--task")
+    kind = _choice(args.controller, CONTROLLER_CHOICES, "--controller")
+    cfg = load_config(args.config)
+    ctl = make_controller(task, kind, cfg, args.arch)
+    _backend_checks(ctl, args.backend, args.bus)
+    if args.population is not None and (args.population < 4 or args.population % 2):
+        raise VpldError(field="--population", value=args.population, expected="an even number >= 4")
+    out = _out_dir(args.out)
+    a_ev = _shorten(task_arena(cfg, task, args.arena_evolve or "evolve"), cfg, args.duration, args.starts)
+    a_te = _shorten(task_arena(cfg, task, args.arena_test or "test"), cfg, args.duration, None)
+    seeds = [args.seed + i for i in range(args.runs)]
+    G = args.generations if args.generations is not None else cfg.generations
+    ev_cm = open_evaluator(ctl.arch, args.backend, bus=args.bus) if _needs_evaluator(ctl, args.backend) \
+        else nullcontext(None)
+    with ev_cm as ev, Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                               TimeElapsedColumn(), transient=True) as bar:
+        job = bar.add_task(ctl.name, total=len(seeds) * G, info="")
+
+        def progress(p, i, n):
+            bar.update(job, completed=i * G + p.generation,
+                       info=f"run {i + 1}/{n} seed {p.seed} gen {p.generation} best {p.best_fitness:.2f}")
+
+        results = evolve_runs(ctl, a_ev, a_te, seeds, generations=G, population=args.population, ev=ev,
+                              progress=progress)
+        best = max(results.runs, key=lambda r: r.best_fitness)
+        plots = {}
+        for where, arena in (("evolve", a_ev), ("test", a_te)):
+            plots[where] = (arena, score_genome(ctl, arena, best.best_genome, noise_seed=cfg.validate_noise_seed,
+                                                ev=ev, record=True))
+    meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None,
+            "seeds": seeds, "config": cfg.source, "arena_evolve": a_ev.summary(), "arena_test": a_te.summary(),
+            "thesis_mean_fitness": THESIS_FITNESS[task][kind], "best_run_seed": best.seed}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    extra = ["best_genome.json", "trajectories_evolve.png", "trajectories_test.png"]
+    try:
+        save_genome(tmp / "best_genome.json", ctl.spec, best.best_genome, {**meta, "seed": best.seed})
+        for where, (arena, (bd, states)) in plots.items():
+            plot_trajectories(tmp / f"trajectories_{where}.png", arena, states, f"{ctl.name}, best run (seed {best.seed})",
+                              bd["fitness"])
+        report.write(out, results, title=f"nav2wd {ctl.name}", meta=meta, fitness_label="best fitness (eq. 4.52 / 4.58)")
+        _move_in(tmp, out, extra)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    s = results.summary
+    from .cli import _console
+
+    _console().print(
+        f"{ctl.name}: {s['runs']} runs, mean best fitness {s['best_fitness_mean']:.2f} "
+        f"(thesis {THESIS_FITNESS[task][kind]}), test arena {s['test_arena_fitness_mean']:.2f}; generations to evolve "
+        f"mean {s['generations_mean']:.1f}; seconds per run {s['seconds_run_mean']:.2f} -> {out / 'results.json'}"
+    )
+    return 0
+
+
+# mean fitness reached over 100 runs, tables 4-22, 4-28, 4-34
+THESIS_FITNESS = {
+    "oa": {"dvpld": 93.54, "fvpld": 93.99, "ann": 95.12},
+    "lf": {"dvpld": 91.43, "fvpld": 91.6, "ann": 90.54},
+    "oalf": {"dvpld": 74.64, "fvpld": 81.49, "ann": 74.24},
+}
+
+
+# ----------------------------------------------------------------------------- validate
+
+
+def _genome_meta(path: str) -> dict:
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise VpldError("no such file", source=path, field="--genome") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise VpldError(f"cannot read genome file: {err}", source=path, field="--genome") from None
+    meta = data.get("meta") if isinstance(data, dict) else None
+    if not isinstance(meta, dict) or meta.get("task") != "nav2wd":
+        got = meta.get("task") if isinstance(meta, dict) else None
+        raise VpldError("not a nav2wd genome", source=path, field="meta.task", value=got,
+                        expected="'nav2wd' (best_genome.json or results.json of `vpld-hw evolve nav2wd`)")
+    return meta
+
+
+def _best_run(path: str) -> int | None:
+    """In a results.json, the index of the run with the best fitness (None for a genome file)."""
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    runs = data.get("runs") if isinstance(data, dict) else None
+    if not isinstance(runs, list) or not runs:
+        return None
+    fit = [r.get("best_fitness") if isinstance(r, dict) and isinstance(r.get("best_fitness"), (int, float)) else -1e300
+           for r in runs]
+    return max(range(len(runs)), key=lambda i: fit[i])
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from contextlib import nullcontext
+
+    from .backends import open_evaluator
+    from .evolve import load_genome
+    from .tasks.nav2wd.arena import task_arena
+    from .tasks.nav2wd.config import load_config
+    from .tasks.nav2wd.controllers import make_controller
+    from .tasks.nav2wd.evolution import score_genome
+    from .tasks.nav2wd.plots import plot_trajectories
+
+    meta = _genome_meta(args.genome)
+    task = meta.get("nav_task")
+    kind = meta.get("controller")
+    if args.task is not None and args.task != task:
+        raise VpldError("genome evolved for another task", source=args.genome, field="--task", value=args.task,
+                        expected=repr(task))
+    if args.controller is not None and args.controller != kind:
+        raise VpldError("genome of another controller", source=args.genome, field="--controller", value=args.controller,
+                        expected=repr(kind))
+    _choice(task, TASK_CHOICES, "meta.nav_task")
+    _choice(kind, CONTROLLER_CHOICES, "meta.controller")
+    cfg = load_config(args.config)
+    ctl = make_controller(task, kind, cfg, meta.get("arch") if kind != "ann" else None)
+    _backend_checks(ctl, args.backend, args.bus)
+    genome = load_genome(args.genome, ctl.spec, run=args.run if args.run is not None else _best_run(args.genome))
+    arena = task_arena(cfg, task, args.arena)
+    out = _out_dir(args.out)
+    use_ev = _needs_evaluator(ctl, args.backend)
+    with (open_evaluator(ctl.arch, args.backend, bus=args.bus) if use_ev else nullcontext(None)) as ev:
+        bd, states = score_genome(ctl, arena, genome, noise_seed=args.noise_seed if args.noise_seed is not None
+                                  else cfg.validate_noise_seed, ev=ev, record=True)
+    data = {"task": "nav2wd", "nav_task": task, "controller": kind, "genome": str(args.genome),
+            "backend": args.backend, "arena": arena.summary(), "fitness": bd,
+            "thesis_mean_fitness": THESIS_FITNESS[task][kind]}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        (tmp / "metrics.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        plot_trajectories(tmp / "trajectories.png", arena, states, ctl.name, bd["fitness"])
+        _move_in(tmp, out, ("metrics.json", "trajectories.png"))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    from .cli import _console
+
+    terms = ", ".join(f"{k} {v:.3f}" for k, v in bd.items() if isinstance(v, float) and k not in ("fitness", "duration_s"))
+    _console().print(f"{ctl.name} in {arena.name}: fitness {bd['fitness']:.2f} ({terms}) -> {out / 'metrics.json'}")
+    return 0
+
+
+# ----------------------------------------------------------------------------- bench
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from .cli import _console, _dump, _out_path, _write_text
+    from .tasks.nav2wd.bench import run_nav_bench
+
+    out_path = _out_path(args.json, "--json") if args.json else None
+    tasks = [_choice(t, TASK_CHOICES, "--task") for t in (args.task or TASK_CHOICES)]
+    kinds = [_choice(k, CONTROLLER_CHOICES, "--controller") for k in (args.controller or CONTROLLER_CHOICES)]
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
+        job = bar.add_task("starting", total=None)
+        rep = run_nav_bench(tasks=tasks, kinds=kinds, campaign_runs=args.campaign, generations=args.generations,
+                            seed=args.seed, quick=args.quick, progress=lambda m: bar.update(job, description=m))
+    if out_path:
+        _write_text(out_path, _dump(rep))
+    from rich.table import Table
+
+    t = Table("measure", "value", "target / thesis", "met")
+    for name, tgt in rep["targets"].items():
+        v = tgt["value"]
+        t.add_row(name, "-" if v is None else f"{v:.4g}", str(tgt["target"]), "yes" if tgt["met"] else "NO")
+    for name, v in rep["ratios"].items():
+        t.add_row(name, f"{v:.3g}x", "", "")
+    _console().print(t)
+    return 0
+
+
+# ----------------------------------------------------------------------------- parser
+
+
+def add_commands(groups: dict, arch_help: str) -> None:
+    from .backends import BACKENDS, BUSES
+    from .cli import _seed, positive
+
+    def common(p, what: str) -> None:
+        p.add_argument("--backend", default="soft", metavar="|".join(BACKENDS),
+                       help="where the VPLD controller runs (ehw-sim: the co-simulated hardware in the loop)")
+        p.add_argument("--bus", default="axi", metavar="|".join(BUSES), help="bus of the ehw-sim backend")
+        p.add_argument("--config", default=None, help="task config TOML (default: tasks/nav2wd/task.toml)")
+
+    def duration(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = -1.0
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"--duration = {text!r}: expected a positive number of seconds")
+        return v
+
+    e = groups["evolve"].add_parser("nav2wd", help="2WD robot: obstacle avoidance, light following, both (thesis 4.2)")
+    e.add_argument("--task", required=True, metavar="oa|lf|oalf", help="obstacle avoidance, light following, both")
+    e.add_argument("--controller", required=True, metavar="dvpld|fvpld|ann")
+    e.add_argument("--arch", default=None, help="VPLD architecture (default nav2wd-<task>-d / -f), " + arch_help)
+    e.add_argument("--runs", type=positive("--runs"), default=1, help="runs, with seeds S, S+1, ...")
+    e.add_argument("--seed", type=_seed, default=0, help="seed of the first run")
+    e.add_argument("--out", required=True, help="output directory (results.json, plots, best_genome.json)")
+    e.add_argument("--generations", type=positive("--generations"), default=None, help="generations (default 250)")
+    e.add_argument("--population", type=positive("--population"), default=None, help="population (default 100)")
+    e.add_argument("--arena-evolve", default=None, help="arena file to evolve in (default: the task's shipped one)")
+    e.add_argument("--arena-test", default=None, help="arena file to test in (default: the task's shipped one)")
+    e.add_argument("--duration", type=duration, default=None, help="override the arenas' run length [s] (short runs)")
+    e.add_argument("--starts", type=positive("--starts"), default=None, help="use only the first N evolve starts")
+    common(e, "evolve")
+    e.set_defaults(func=cmd_evolve)
+
+    v = groups["validate"].add_parser("nav2wd", help="score an evolved 2WD controller in the evolve or test arena")
+    v.add_argument("--genome", required=True, help="best_genome.json or results.json from `vpld-hw evolve nav2wd`")
+    v.add_argument("--arena", default="test", help="test | evolve | an arena file (TOML or JSON)")
+    v.add_argument("--out", required=True, help="output directory (metrics.json, trajectories.png)")
+    v.add_argument("--run", type=int, default=None, help="run index in results.json (default: the run with the best fitness)")
+    v.add_argument("--task", default=None, help="check that the genome is for this task")
+    v.add_argument("--controller", default=None, help="check that the genome is for this controller")
+    v.add_argument("--noise-seed", type=_seed, default=None, help="sensor noise seed (default from task.toml)")
+    common(v, "validate")
+    v.set_defaults(func=cmd_validate)
+
+    b = groups["bench"].add_parser("nav2wd", help="2WD evolution time vs the thesis and a per-step Python simulation")
+    b.add_argument("--json", metavar="OUT", help="write the report as JSON")
+    b.add_argument("--task", action="append", default=None, help="task(s) to time (default all; repeatable)")
+    b.add_argument("--controller", action="append", default=None, help="controller(s) (default all; repeatable)")
+    b.add_argument("--campaign", type=int, default=0, metavar="N",
+                   help="also N evolution runs per controller and task: mean fitness beside the thesis's")
+    b.add_argument("--generations", type=positive("--generations"), default=None, help="generations (default 250)")
+    b.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    b.add_argument("--seed", type=_seed, default=0, help="first seed")
+    b.set_defaults(func=cmd_bench)
