@@ -6,12 +6,13 @@ reason; this module only reads and validates it.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from ...errors import VpldError
+from ...taskconfig import get as _get
+from ...taskconfig import read_toml
 
 __all__ = ["DEFAULT_CONFIG_PATH", "GROUPINGS", "CharrecConfig", "load_config"]
 
@@ -45,26 +46,10 @@ class CharrecConfig:
         return replace(self, **changes)
 
 
-def _get(d: dict, key: str, kind: type | tuple, src: str, prefix: str) -> Any:
-    if key not in d:
-        raise VpldError("missing key", source=src, field=f"{prefix}{key}")
-    v = d[key]
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if isinstance(v, bool) or not isinstance(v, kinds):
-        raise VpldError(source=src, field=f"{prefix}{key}", value=v, expected=f"a {kinds[0].__name__}")
-    return v
-
-
 def load_config(path: str | Path | None = None) -> CharrecConfig:
     """Read and validate a task TOML (default: the shipped ``task.toml``)."""
     p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
-    src = str(p)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise VpldError("no such file", source=src) from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise VpldError(f"cannot read task config: {err}", source=src) from None
+    data, src = read_toml(p)
     sec = {k: _get(data, k, dict, src, "") for k in ("data", "controllers", "fitness", "ga", "noise")}
     d, c, ga, nz = sec["data"], sec["controllers"], sec["ga"], sec["noise"]
     groups = {}

@@ -6,12 +6,13 @@ reason; this module only reads and validates it.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from ...errors import VpldError
+from ...taskconfig import get as _get
+from ...taskconfig import read_toml
 
 __all__ = ["HexapodConfig", "load_config", "DEFAULT_CONFIG_PATH"]
 
@@ -63,16 +64,6 @@ class HexapodConfig:
         return replace(self, **changes)
 
 
-def _get(d: dict, key: str, kind: type | tuple, src: str, prefix: str) -> Any:
-    if key not in d:
-        raise VpldError("missing key", source=src, field=f"{prefix}{key}")
-    v = d[key]
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if isinstance(v, bool) or not isinstance(v, kinds):
-        raise VpldError(source=src, field=f"{prefix}{key}", value=v, expected=f"a {kinds[0].__name__}")
-    return v
-
-
 def _pair(d: dict, key: str, src: str, prefix: str) -> tuple[float, float]:
     v = _get(d, key, list, src, prefix)
     if len(v) != 2 or not all(isinstance(x, (int, float)) for x in v) or v[0] >= v[1]:
@@ -83,13 +74,7 @@ def _pair(d: dict, key: str, src: str, prefix: str) -> tuple[float, float]:
 def load_config(path: str | Path | None = None) -> HexapodConfig:
     """Read and validate a task TOML (default: the shipped ``task.toml``)."""
     p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
-    src = str(p)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise VpldError("no such file", source=src) from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise VpldError(f"cannot read task config: {err}", source=src) from None
+    data, src = read_toml(p)
     num = (int, float)
     sec = {k: _get(data, k, dict, src, "") for k in ("leg", "gait", "limits", "fitness", "solved", "ga", "ann")}
     sim = data.get("sim", {})

@@ -7,12 +7,12 @@ reason; this module only reads and validates it.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from ...errors import VpldError
+from ...taskconfig import get as _get
+from ...taskconfig import read_toml
 
 __all__ = ["DEFAULT_CONFIG_PATH", "TASKS", "NavConfig", "load_config"]
 
@@ -61,16 +61,6 @@ class NavConfig:
         return Path(self.source).parent / "arenas" / self.arenas[task][which]
 
 
-def _get(d: dict, key: str, kind: Any, src: str, prefix: str) -> Any:
-    if key not in d:
-        raise VpldError("missing key", source=src, field=f"{prefix}{key}")
-    v = d[key]
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if isinstance(v, bool) or not isinstance(v, kinds):
-        raise VpldError(source=src, field=f"{prefix}{key}", value=v, expected=f"a {kinds[0].__name__}")
-    return v
-
-
 def _pos(d: dict, key: str, src: str, prefix: str) -> float:
     v = float(_get(d, key, (int, float), src, prefix))
     if not (v > 0 and math.isfinite(v)):
@@ -88,13 +78,7 @@ def _angles(d: dict, key: str, src: str, prefix: str, n: int) -> tuple[float, ..
 def load_config(path: str | Path | None = None) -> NavConfig:
     """Read and validate a task TOML (default: the shipped ``task.toml``)."""
     p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
-    src = str(p)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise VpldError("no such file", source=src) from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise VpldError(f"cannot read task config: {err}", source=src) from None
+    data, src = read_toml(p)
     s = {k: _get(data, k, dict, src, "") for k in ("robot", "control", "ir", "light", "noise", "fitness", "ga", "ann", "arenas")}
     if s["noise"].get("kind", "uniform") != "uniform":
         raise VpldError(source=src, field="noise.kind", value=s["noise"].get("kind"), expected="'uniform'")
