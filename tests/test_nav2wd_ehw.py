@@ -49,10 +49,7 @@ def _run(task, kind, backend, bus="axi"):
 @pytest.mark.parametrize("task,kind", [("oa", "dvpld"), ("lf", "fvpld")])
 def test_ehw_sim_closed_loop_evolution_equals_reference_backend(task, kind):
     arch = make_controller(task, kind, CFG).arch
-    try:
-        hw = _run(task, kind, "ehw-sim")
-    except NotImplementedError as err:
-        pytest.skip(f"ehw-sim backend not available yet: {err}")
+    hw = _run(task, kind, "ehw-sim")
     ref = _run(task, kind, reference_backend(arch))
     assert hw.generations_run == ref.generations_run == 2
     assert hw.best_fitness_per_generation == ref.best_fitness_per_generation
@@ -66,10 +63,7 @@ def test_ehw_sim_closed_loop_evolution_equals_reference_backend(task, kind):
 def test_cli_ehw_sim_short_run_equals_soft(tmp_path):
     args = ["evolve", "nav2wd", "--task", "oa", "--controller", "dvpld", "--seed", "3", "--generations", "2",
             "--population", "4", "--starts", "1", "--duration", "1"]
-    try:
-        code = main([*args, "--backend", "ehw-sim", "--bus", "axi", "--out", str(tmp_path / "hw")])
-    except NotImplementedError as err:
-        pytest.skip(f"ehw-sim backend not available yet: {err}")
+    code = main([*args, "--backend", "ehw-sim", "--bus", "axi", "--out", str(tmp_path / "hw")])
     assert code == 0
     assert main([*args, "--backend", "soft", "--out", str(tmp_path / "sw")]) == 0
     hw = json.loads((tmp_path / "hw" / "results.json").read_text())
