@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import shutil
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -275,8 +277,10 @@ def test_mutation_every_injected_fault_is_caught_and_located(fault, layer, fab, 
         assert (d["configured"] >> 4) & 1  # the stuck bit was set in the configuration
     # the counterexample's input is one of the check's vectors, and really fails
     assert len(d["input"]) == arch.inputs
-    assert wave.is_file() and wave.stat().st_size > 0
-    assert d["wave"] == str(wave)
+    # FST where Verilator's FST writer builds (lz4 headers), else VCD beside the name asked for
+    written = Path(d["wave"])
+    assert written.is_file() and written.stat().st_size > 0
+    assert written.with_suffix("") == wave.with_suffix("") and written.suffix in (".fst", ".vcd")
 
 
 # --------------------------------------------------------------------------- long
@@ -299,4 +303,4 @@ def test_mutation_on_a_fixed_point_core(fault, where, tmp_path):
     r = bulk.bulk_check(small_fixed(), 20_000, seed=2, fault=fault, wave=tmp_path / "f.fst", vectors_per_config=50)
     d = r["counterexample"]
     assert r["mismatches"] > 0 and (d["layer"], d["fab"], d["field"]) == where, d["message"]
-    assert (tmp_path / "f.fst").stat().st_size > 0
+    assert Path(d["wave"]).stat().st_size > 0  # f.fst, or f.vcd without the lz4 headers
