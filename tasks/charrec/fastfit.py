@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ...ann import ACTIVATIONS, GENE_LIMIT, activate
+from ...evolve.run import FlatFitness
 from ...soft.bits import pack_samples
 from ...soft.lut import _mux_tree, _row, lut_tables
 from .fitness import _group_max, _group_mean, _score, exp_row, terms
@@ -163,22 +164,6 @@ def _ann_kernel(flat, sizes, goffs, acts, scales, wtab, x, k, use_max, labels, f
             v, _ = terms(e, labels[s], xs, first)
             total += v
         out[p] = total
-
-
-class FlatFitness:
-    """Batch fitness on the GA's flat genomes (``takes_flat``: see vpld_hw.evolve.run); also takes a genome dict."""
-
-    takes_flat = True
-
-    def __init__(self, run, spec) -> None:
-        self._run = run
-        self.spec = spec
-
-    def __call__(self, batch) -> np.ndarray:
-        flat = batch if isinstance(batch, np.ndarray) else self.spec.flatten(batch)
-        out = np.empty(flat.shape[0])
-        self._run(np.ascontiguousarray(flat, dtype=np.int32), out)
-        return out
 
 
 def flat_fitness(ctl, x: np.ndarray, labels: np.ndarray) -> FlatFitness | None:

@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from ...ann import activate
+from ...evolve.run import FlatFitness
 from ...soft.lut import _mux_tree
 from .config import HexapodConfig
 
@@ -221,23 +222,7 @@ def _peaks(cfg: HexapodConfig) -> np.ndarray:
     return np.array(cfg.air_peak_steps, dtype=np.int64)
 
 
-class _FlatFitness:
-    """Batch fitness of one phase on the GA's flat genomes (``takes_flat``: see vpld_hw.evolve.run)."""
-
-    takes_flat = True
-
-    def __init__(self, run, spec) -> None:
-        self._run = run
-        self.spec = spec
-
-    def __call__(self, batch) -> np.ndarray:
-        flat = batch if isinstance(batch, np.ndarray) else self.spec.flatten(batch)
-        out = np.empty(flat.shape[0])
-        self._run(np.ascontiguousarray(flat, dtype=np.int32), out)
-        return out
-
-
-def flat_fitness(controller, phase: str, cfg: HexapodConfig, start: np.ndarray) -> _FlatFitness | None:
+def flat_fitness(controller, phase: str, cfg: HexapodConfig, start: np.ndarray) -> FlatFitness | None:
     """One fused kernel per generation: controller + trajectory + fitness, from the flat genomes.
 
     Equal to ``phase_fitness(phase, controller.deltas(genomes, phase), cfg, start)`` (tested);
@@ -270,7 +255,7 @@ def flat_fitness(controller, phase: str, cfg: HexapodConfig, start: np.ndarray) 
         def run(flat, out):
             _vpld_kernel(air, flat, offs, poffs, arch.n_fabs, k1, fab_src, masks, x_words, cfg.steps, *consts, out)
 
-        return _FlatFitness(run, spec)
+        return FlatFitness(run, spec)
     net = controller.nets[phase]
     sizes = np.array([net.inputs, *net.layers], dtype=np.int64)
     goffs = np.array([offsets[b] for b in net.block_names], dtype=np.int64)
@@ -280,4 +265,4 @@ def flat_fitness(controller, phase: str, cfg: HexapodConfig, start: np.ndarray) 
     def run_ann(flat, out):
         _ann_kernel(air, flat, sizes, goffs, acts, net.output_scale, x, *consts, out)
 
-    return _FlatFitness(run_ann, spec)
+    return FlatFitness(run_ann, spec)

@@ -38,6 +38,7 @@ from .genome import Genomes, GenomeSpec
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "FlatFitness",
     "GENOME_FORMAT",
     "Progress",
     "RunResult",
@@ -390,3 +391,23 @@ def load_genome(path: str | Path, spec: GenomeSpec, *, run: int | None = None) -
     if not isinstance(rec, dict) or "best_genome" not in rec:
         raise VpldError(source=src, field=f"runs[{pick}].best_genome", expected="a genome")
     return spec.from_json(rec["best_genome"], source=f"{src}: runs[{pick}].best_genome")
+
+
+class FlatFitness:
+    """A fused batch kernel ``run(flat int32 [n, n_genes], out [n])`` as a fitness function.
+
+    ``takes_flat``: :func:`run` hands it the GA's flat genomes directly; a
+    genome dict (or list of them) is flattened through ``spec`` first.
+    """
+
+    takes_flat = True
+
+    def __init__(self, run, spec) -> None:
+        self._run = run
+        self.spec = spec
+
+    def __call__(self, batch) -> np.ndarray:
+        flat = batch if isinstance(batch, np.ndarray) else self.spec.flatten(batch)
+        out = np.empty(flat.shape[0])
+        self._run(np.ascontiguousarray(flat, dtype=np.int32), out)
+        return out
