@@ -44,22 +44,41 @@ def _config(args):
 
 
 def cmd_evolve(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from .evolve import report, save_genome
     from .tasks.hexapod.controllers import make_controller
-    from .tasks.hexapod.evolution import combined_spec, evolve_runs
 
     cfg = _config(args)
     if args.controller == "ann" and args.arch is not None:
         raise VpldError(field="--arch", value=args.arch, expected="no --arch with --controller ann (use --hidden)")
     if args.controller == "vpld" and args.hidden is not None:
         raise VpldError(field="--hidden", value=args.hidden, expected="no --hidden with --controller vpld (use --arch)")
-    ctl = make_controller(args.controller, cfg, args.arch or "5-5", args.hidden)
+    if args.controller == "ann" and args.backend != "soft":
+        raise VpldError(field="--backend", value=args.backend, expected="soft with --controller ann (the ANN runs in software)")
     out = _out_dir(args.out)
     seeds = [args.seed + i for i in range(args.runs)]
     max_g = args.generations if args.generations is not None else cfg.max_generations
     ckpt = out / "checkpoints" if args.checkpoint_every else None
+    with _evaluator(args) as ev:
+        return _evolve(args, cfg, make_controller(args.controller, cfg, args.arch or "5-5", args.hidden, ev),
+                       out, seeds, max_g, ckpt)
+
+
+def _evaluator(args):
+    """The VPLD units' Evaluator for --backend / --bus (a null context for the ANN)."""
+    from contextlib import nullcontext
+
+    from .backends import open_evaluator
+    from .tasks.hexapod.controllers import resolve_arch
+
+    if args.controller != "vpld":
+        return nullcontext(None)
+    return open_evaluator(resolve_arch(args.arch or "5-5"), args.backend, bus=args.bus)
+
+
+def _evolve(args, cfg, ctl, out, seeds, max_g, ckpt) -> int:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .evolve import report, save_genome
+    from .tasks.hexapod.evolution import combined_spec, evolve_runs
 
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
@@ -146,6 +165,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     ``groups`` maps "evolve", "validate", "bench" (and "top") to argparse
     sub-parser groups; every task module adds its own ``<verb> <task>`` parser.
     """
+    from .backends import BACKENDS, BUSES
     from .cli import _seed, positive
 
     e = groups["evolve"].add_parser("hexapod", help="hexapod gait: ground and air phases (thesis 4.1)")
@@ -160,6 +180,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--generations", type=positive("--generations"), default=None,
                    help="maximum generations per phase (default from the task config: 500)")
     e.add_argument("--config", default=None, help="task config TOML (default: the shipped tasks/hexapod/task.toml)")
+    e.add_argument("--backend", default="soft", choices=BACKENDS,
+                   help="VPLD units on the software VPLD (soft) or on the co-simulated EHW through its bus (ehw-sim)")
+    e.add_argument("--bus", default="axi", choices=BUSES, help="bus of --backend ehw-sim")
     e.set_defaults(func=cmd_evolve)
 
     v = groups["validate"].add_parser("hexapod", help="run an evolved gait in the PyBullet full robot")

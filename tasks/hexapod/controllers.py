@@ -52,10 +52,10 @@ class VPLDController:
 
     kind = "vpld"
 
-    def __init__(self, arch: Architecture | str, cfg: HexapodConfig) -> None:
+    def __init__(self, arch: Architecture | str, cfg: HexapodConfig, evaluator=None) -> None:
         from ...soft import compile
 
-        a = arch if isinstance(arch, Architecture) else resolve(_arch_name(str(arch)))
+        a = resolve_arch(arch)
         if a.datatype != "digital" or a.inputs != N_INPUTS or a.outputs != 5:
             raise VpldError(
                 source=a.source,
@@ -63,9 +63,17 @@ class VPLDController:
                 value=a.name,
                 expected=f"a digital VPLD with {N_INPUTS} inputs and 5 outputs (phase, counter, 0, 1 -> sign-magnitude)",
             )
+        ev_arch = getattr(evaluator, "arch", a)
+        if ev_arch.hash != a.hash:
+            raise VpldError(source=a.source, field="evaluator.arch", value=ev_arch.name,
+                            expected=f"an evaluator of the controller's architecture {a.name}")
         self.arch = a
         self.cfg = cfg
         self.soft = compile(a)
+        # The Evaluator the units run on (vpld_hw.backends.open_evaluator); the soft VPLD by
+        # default, for which the fused kernel (fastfit) replaces the per-batch call.
+        self.evaluator = self.soft if evaluator is None else evaluator
+        self.backend = getattr(self.evaluator, "backend", "soft") if evaluator is not None else "soft"
         self._x = {(ph, b): vpld_inputs(ph, cfg.steps, b) for ph in PHASES for b in (False, True)}
         self._specs = {ph: self._make_spec(ph) for ph in PHASES}
 
@@ -87,14 +95,24 @@ class VPLDController:
 
     def deltas(self, genomes: dict, phase: str, backward: bool = False) -> np.ndarray:
         cfg = np.concatenate([genomes[f"{phase}.{j}"] for j in JOINTS])  # [3P, n_fabs, muxes+1]
-        bits = self.soft.evaluate(cfg, self._x[phase, backward], check=False)  # one batch call
+        x = self._x[phase, backward]
+        if self.evaluator is self.soft:
+            bits = self.soft.evaluate(cfg, x, check=False)  # one batch call
+        else:
+            bits = self.evaluator.evaluate(cfg, x)
         P = cfg.shape[0] // 3
         pre = np.stack([genomes[f"{phase}.{j}.prescaler"][:, 0] for j in JOINTS])  # [3, P]
         d = decode_sign_magnitude(bits.reshape(3, P, *bits.shape[1:]), pre[:, :, None])  # [3, P, steps]
         return np.ascontiguousarray(d.transpose(1, 2, 0))
 
     def meta(self) -> dict:
-        return {"controller": "vpld", "arch": self.arch.name, "arch_hash": self.arch.hash, "cbs_bits": self.arch.cbs_bits}
+        return {"controller": "vpld", "arch": self.arch.name, "arch_hash": self.arch.hash, "cbs_bits": self.arch.cbs_bits,
+                "backend": self.backend, **({"bus": self.evaluator.bus_kind} if self.backend == "ehw-sim" else {})}
+
+
+def resolve_arch(arch: str | Architecture) -> Architecture:
+    """A hexapod architecture by short name (5-5, ...), shipped name or file."""
+    return arch if isinstance(arch, Architecture) else resolve(_arch_name(str(arch)))
 
 
 def _arch_name(a: str) -> str:
@@ -133,10 +151,15 @@ class ANNController:
 
 
 def make_controller(
-    kind: str, cfg: HexapodConfig, arch: str | Architecture = "5-5", hidden: tuple[int, ...] | None = None
+    kind: str, cfg: HexapodConfig, arch: str | Architecture = "5-5", hidden: tuple[int, ...] | None = None,
+    evaluator=None,
 ) -> VPLDController | ANNController:
+    """``evaluator``: the VPLD units' Evaluator (an ``open_evaluator`` result); None = the soft VPLD."""
     if kind == "vpld":
-        return VPLDController(arch, cfg)
+        return VPLDController(arch, cfg, evaluator)
+    if evaluator is not None and getattr(evaluator, "backend", "soft") != "soft":
+        raise VpldError(field="--backend", value=evaluator.backend,
+                        expected="soft with --controller ann (the ANN runs in software)")
     if kind == "ann":
         return ANNController(hidden if hidden is not None else cfg.ann_hidden, cfg)
     raise VpldError(field="--controller", value=kind, expected="'vpld' or 'ann'")

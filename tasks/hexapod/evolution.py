@@ -34,7 +34,7 @@ from ... import evolve
 from ...errors import VpldError
 from ...evolve import GA, GenomeSpec, RunResult, RunsResult
 from .config import HexapodConfig
-from .controllers import PHASES
+from .controllers import JOINTS, PHASES
 from .fastfit import flat_fitness, phase_fitness
 
 __all__ = ["phase_seed", "phase_start", "fitness_fn", "evolve_leg", "evolve_runs", "HexapodRun", "combined_spec"]
@@ -50,17 +50,30 @@ def phase_start(phase: str, cfg: HexapodConfig) -> np.ndarray:
     return np.asarray(cfg.start_deg if phase == "ground" else cfg.end_ground_deg, dtype=np.float64)
 
 
-def fitness_fn(controller, phase: str, cfg: HexapodConfig) -> Callable[[dict], np.ndarray]:
-    """Batch fitness of one phase: genomes -> [n] (lower is better)."""
+def work_per_individual(controller, cfg: HexapodConfig) -> dict:
+    """What scoring one individual of one phase costs: the counts the timing model scales."""
+    units = len(JOINTS) if controller.kind == "vpld" else 0
+    return {"configs": units, "vpld_evaluations": units * cfg.steps,
+            "ann_evaluations": cfg.steps if controller.kind == "ann" else 0, "sim_steps": cfg.steps}
+
+
+def fitness_fn(controller, phase: str, cfg: HexapodConfig) -> evolve.CountedFitness:
+    """Batch fitness of one phase: genomes -> [n] (lower is better), counting its work.
+
+    On the soft backend one fused numba pass scores the GA's flat genomes; on any
+    other (``ehw-sim``) the controller's Evaluator computes the units' outputs in
+    one batch call per generation and the numpy fitness scores them (the two are
+    equal, tested; so are the backends, bit for bit).
+    """
     start = phase_start(phase, cfg)
-    fused = flat_fitness(controller, phase, cfg, start)
+    fused = flat_fitness(controller, phase, cfg, start) if getattr(controller, "backend", "soft") == "soft" else None
     if fused is not None:
-        return fused  # one numba pass over the GA's flat genomes (equal to the function below, tested)
+        f = fused
+    else:
+        def f(genomes: dict) -> np.ndarray:
+            return phase_fitness(phase, controller.deltas(genomes, phase), cfg, start)
 
-    def f(genomes: dict) -> np.ndarray:
-        return phase_fitness(phase, controller.deltas(genomes, phase), cfg, start)
-
-    return f
+    return evolve.CountedFitness(f, work_per_individual(controller, cfg), getattr(controller, "evaluator", None))
 
 
 def combined_spec(controller) -> GenomeSpec:
@@ -135,6 +148,7 @@ def evolve_leg(
         best_fitness_per_generation=hist,
         best_genome={**g.best_genome, **a.best_genome},
         evaluations=g.evaluations + a.evaluations,
+        counts=_sum_counts(g.counts, a.counts, generations=g.generations + a.generations),
         phases={
             ph: {
                 "seed": phase_seed(seed, ph),
@@ -146,6 +160,14 @@ def evolve_leg(
             for ph, r in res.items()
         },
     )
+
+
+def _sum_counts(*parts: dict, **extra) -> dict:
+    out: dict = {}
+    for c in parts:
+        for k, v in c.items():
+            out[k] = out.get(k, 0) + v
+    return {**out, **extra}
 
 
 def check_checkpoints(controller, cfg: HexapodConfig, seeds, checkpoint_dir: Path) -> None:

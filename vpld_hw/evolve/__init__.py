@@ -12,6 +12,7 @@ from .ga import GA, GA_FORMAT, Best
 from .genome import CROSSOVERS, Block, Genomes, GenomeSpec
 from .run import (
     CHECKPOINT_FORMAT,
+    CountedFitness,
     Progress,
     RunResult,
     RunsResult,
@@ -26,6 +27,7 @@ from .stats import summarize
 __all__ = [
     "CHECKPOINT_FORMAT",
     "CROSSOVERS",
+    "CountedFitness",
     "GA",
     "GA_FORMAT",
     "Best",

@@ -17,6 +17,15 @@ adds the time spent before the kill, from the last checkpoint). A file that
 is not a checkpoint, is damaged, or belongs to another run (format tag, genome
 spec fingerprint, GA configuration) raises :class:`VpldError` naming the file;
 it is never ignored or overwritten.
+
+Counts. Every run records what it did, for the timing model
+(:mod:`vpld_hw.timing`): ``counts["ga_seconds"]`` (ask + tell: selection,
+crossover, mutation), ``counts["fitness_seconds"]`` (the fitness function),
+``counts["batches"]``, plus whatever the fitness function counts itself: a
+fitness function with a ``counts()`` method (cumulative numbers, e.g.
+configurations, VPLD evaluations, simulation steps, bus reads and writes,
+simulated clock cycles) contributes the increase over the run. Counts are
+checkpointed with the run, so a resumed run reports the whole run's work.
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ from .genome import Genomes, GenomeSpec
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "CountedFitness",
     "FlatFitness",
     "GENOME_FORMAT",
     "Progress",
@@ -82,6 +92,7 @@ class RunResult:
     best_fitness_per_generation: list[float]
     best_genome: Genomes
     evaluations: int = 0
+    counts: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         return {
@@ -92,6 +103,7 @@ class RunResult:
             "best_fitness": _num(self.best_fitness),
             "best_fitness_per_generation": [_num(v) for v in self.best_fitness_per_generation],
             "evaluations": self.evaluations,
+            "counts": dict(self.counts),
             "best_genome": {k: np.asarray(v).tolist() for k, v in self.best_genome.items()},
         }
 
@@ -107,6 +119,7 @@ class RunResult:
                 best_fitness_per_generation=[_float(v) for v in data["best_fitness_per_generation"]],
                 best_genome=spec.from_json(data["best_genome"], source=source),
                 evaluations=int(data.get("evaluations", 0)),
+                counts=dict(data.get("counts") or {}),
             )
         except VpldError:
             raise
@@ -153,14 +166,15 @@ def _read_checkpoint(path: Path) -> dict:
     return data
 
 
-def _restore(ga: GA, data: dict, path: Path) -> tuple[list[float], float, bool]:
+def _restore(ga: GA, data: dict, path: Path) -> tuple[list[float], float, bool, dict]:
     src = str(path)
     ga.load_state(data.get("ga"), source=src)
     try:
         history = [_float(v) for v in data["history"]]
         seconds = float(data["seconds"])
         done = bool(data["done"])
-    except (KeyError, TypeError, ValueError) as err:
+        counts = {str(k): float(v) if isinstance(v, float) else int(v) for k, v in (data.get("counts") or {}).items()}
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise VpldError(f"corrupt checkpoint ({type(err).__name__}: {err})", source=src) from None
     if len(history) != (ga.generation + 1 if ga.started else 0):
         raise VpldError(
@@ -170,7 +184,7 @@ def _restore(ga: GA, data: dict, path: Path) -> tuple[list[float], float, bool]:
             value=len(history),
             expected=f"{ga.generation + 1} entries",
         )
-    return history, seconds, done
+    return history, seconds, done, counts
 
 
 def check_checkpoint(path: str | Path, ga: GA) -> bool:
@@ -189,7 +203,8 @@ def check_checkpoint(path: str | Path, ga: GA) -> bool:
     return True
 
 
-def _write_checkpoint(path: Path, ga: GA, history: list[float], seconds: float, done: bool) -> None:
+def _write_checkpoint(path: Path, ga: GA, history: list[float], seconds: float, done: bool,
+                      counts: dict | None = None) -> None:
     data = {
         "format": CHECKPOINT_FORMAT,
         "spec": ga.spec.fingerprint,
@@ -197,6 +212,7 @@ def _write_checkpoint(path: Path, ga: GA, history: list[float], seconds: float, 
         "history": history,
         "seconds": seconds,
         "done": done,
+        "counts": counts or {},
     }
     # NaN never reaches here (tell() rejects it); +-inf fitness is kept exactly by Python's JSON
     write_atomic(path, json.dumps(data, separators=(",", ":")))
@@ -205,12 +221,35 @@ def _write_checkpoint(path: Path, ga: GA, history: list[float], seconds: float, 
 # ---------------------------------------------------------------------- one run
 
 
-def _score_batch(fitness_fn: FitnessFn, ga: GA) -> np.ndarray:
-    # a fitness function with ``takes_flat = True`` scores the flat int32 [n, n_genes] batch
-    # (GenomeSpec.flatten order) and saves the per-generation split into blocks
-    if getattr(fitness_fn, "takes_flat", False):
-        return np.asarray(fitness_fn(ga.ask_flat()), dtype=np.float64)
-    return np.asarray(fitness_fn(ga.ask()), dtype=np.float64)
+class _Ledger:
+    """The run's counts: time in the GA and in the fitness function, and the fitness function's own counts."""
+
+    def __init__(self, fitness_fn: FitnessFn, before: dict) -> None:
+        self.fn = fitness_fn
+        self.counts = {"ga_seconds": 0.0, "fitness_seconds": 0.0, "batches": 0, **before}
+        self._counter = getattr(fitness_fn, "counts", None)
+        self._mark = dict(self._counter()) if self._counter is not None else {}
+
+    def score(self, ga: GA) -> None:
+        # a fitness function with ``takes_flat = True`` scores the flat int32 [n, n_genes] batch
+        # (GenomeSpec.flatten order) and saves the per-generation split into blocks
+        flat = getattr(self.fn, "takes_flat", False)
+        t0 = time.perf_counter()
+        batch = ga.ask_flat() if flat else ga.ask()
+        t1 = time.perf_counter()
+        f = np.asarray(self.fn(batch), dtype=np.float64)
+        t2 = time.perf_counter()
+        ga.tell(f)
+        t3 = time.perf_counter()
+        c = self.counts
+        c["ga_seconds"] += (t1 - t0) + (t3 - t2)
+        c["fitness_seconds"] += t2 - t1
+        c["batches"] += 1
+        if self._counter is not None:
+            now = dict(self._counter())
+            for k, v in now.items():
+                c[k] = c.get(k, 0) + (v - self._mark.get(k, 0))
+            self._mark = now
 
 
 def run(
@@ -237,22 +276,24 @@ def run(
     path = Path(checkpoint) if checkpoint is not None else None
     history: list[float] = []
     spent = 0.0
+    before: dict = {}
     if path is not None and path.exists():
-        history, spent, _ = _restore(ga, _read_checkpoint(path), path)
+        history, spent, _, before = _restore(ga, _read_checkpoint(path), path)
+    ledger = _Ledger(fitness_fn, before)
     t0 = time.perf_counter()
 
     def elapsed() -> float:
         return spent + (time.perf_counter() - t0)
 
     def step() -> None:
-        ga.tell(_score_batch(fitness_fn, ga))
+        ledger.score(ga)
         history.append(ga.best_fitness)
         if progress is not None:
             progress(
                 Progress(ga.seed, ga.generation, ga.best_fitness, ga.evaluations, elapsed(), max_generations, _run_index, _n_runs)
             )
         if path is not None and ga.generation % every == 0:
-            _write_checkpoint(path, ga, history, elapsed(), False)
+            _write_checkpoint(path, ga, history, elapsed(), False, ledger.counts)
 
     if not ga.started:
         step()
@@ -260,7 +301,7 @@ def run(
         step()
     seconds = elapsed()
     if path is not None:
-        _write_checkpoint(path, ga, history, seconds, True)
+        _write_checkpoint(path, ga, history, seconds, True, ledger.counts)
     best = ga.best
     return RunResult(
         seed=ga.seed,
@@ -271,6 +312,7 @@ def run(
         best_fitness_per_generation=list(history),
         best_genome=best.genome,
         evaluations=ga.evaluations,
+        counts=dict(ledger.counts),
     )
 
 
@@ -410,4 +452,38 @@ class FlatFitness:
         flat = batch if isinstance(batch, np.ndarray) else self.spec.flatten(batch)
         out = np.empty(flat.shape[0])
         self._run(np.ascontiguousarray(flat, dtype=np.int32), out)
+        return out
+
+
+# the evaluator totals (vpld_hw.cosim.ehw.EhwSimEvaluator.totals) a run records, under these names
+EVALUATOR_COUNTS = {"requests": "requests", "bus_reads": "bus_reads", "bus_writes": "bus_writes",
+                    "waited_clocks": "waited_clocks", "cycles": "cycles", "commits": "commits",
+                    "sim_wall_s": "sim_wall_seconds", "sim_cpu_s": "sim_cpu_seconds", "wall_s": "round_trip_seconds"}
+
+
+class CountedFitness:
+    """A fitness function that also counts its work: ``counts()`` for :func:`run`'s ledger.
+
+    ``per_individual``: what scoring one individual costs (e.g. configurations,
+    VPLD evaluations, simulation steps); ``evaluator``: an Evaluator with
+    ``totals()`` (the co-simulated EHW), whose bus and clock counts are added.
+    """
+
+    def __init__(self, fn: FitnessFn, per_individual: Mapping[str, int], evaluator: Any = None) -> None:
+        self.fn = fn
+        self.takes_flat = getattr(fn, "takes_flat", False)
+        self.per_individual = dict(per_individual)
+        self.evaluator = evaluator if hasattr(evaluator, "totals") else None
+        self.individuals = 0
+
+    def __call__(self, batch) -> np.ndarray:
+        n = batch.shape[0] if isinstance(batch, np.ndarray) else len(next(iter(batch.values())))
+        self.individuals += int(n)
+        return self.fn(batch)
+
+    def counts(self) -> dict:
+        out = {"individuals": self.individuals, **{k: v * self.individuals for k, v in self.per_individual.items()}}
+        if self.evaluator is not None:
+            t = self.evaluator.totals()
+            out.update({name: t[k] for k, name in EVALUATOR_COUNTS.items()})
         return out
