@@ -48,10 +48,13 @@ def test_same_seed_identical_trace_and_genome_on_soft_and_ehw_sim(bus):
         assert all(np.array_equal(hw.best_genome[k], sw.best_genome[k]) for k in sw.best_genome)
         assert (hw.generations, hw.evaluations, hw.solved) == (sw.generations, sw.evaluations, sw.solved)
         # the same work counted on both; only the EHW run has bus traffic
-        for k in ("individuals", "configs", "vpld_evaluations", "sim_steps", "batches", "generations"):
+        for k in ("individuals", "configs", "vpld_evaluations", "sim_steps", "batches", "generations", "offspring",
+                  "offspring_genes", "tournament_pairs"):
             assert hw.counts[k] == sw.counts[k], k
         assert "bus_reads" not in sw.counts
         assert hw.counts["configs"] == 3 * hw.evaluations
+        assert hw.counts["offspring"] == 50 * hw.generations == hw.counts["individuals"] - 200  # after both generation 0s
+        assert hw.counts["tournament_pairs"] == 100 * hw.generations
         assert hw.counts["vpld_evaluations"] == 10 * hw.counts["configs"]
         assert 0 < hw.counts["commits"] <= hw.counts["configs"]
         assert hw.counts["bus_reads"] >= hw.counts["vpld_evaluations"]  # at least one OUT read per vector

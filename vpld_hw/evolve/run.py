@@ -21,7 +21,8 @@ it is never ignored or overwritten.
 Counts. Every run records what it did, for the timing model
 (:mod:`vpld_hw.timing`): ``counts["ga_seconds"]`` (ask + tell: selection,
 crossover, mutation), ``counts["fitness_seconds"]`` (the fitness function),
-``counts["batches"]``, plus whatever the fitness function counts itself: a
+``counts["batches"]``, the operators' work (``offspring``, ``offspring_genes``
+crossed over and mutated, ``tournament_pairs``), plus whatever the fitness function counts itself: a
 fitness function with a ``counts()`` method (cumulative numbers, e.g.
 configurations, VPLD evaluations, simulation steps, bus reads and writes,
 simulated clock cycles) contributes the increase over the run. Counts are
@@ -242,6 +243,11 @@ class _Ledger:
         ga.tell(f)
         t3 = time.perf_counter()
         c = self.counts
+        if ga.generation > 0:  # a generation of the operators (generation 0 is the random population)
+            n = int(f.shape[0])
+            c["offspring"] = c.get("offspring", 0) + n
+            c["offspring_genes"] = c.get("offspring_genes", 0) + n * ga.spec.n_genes
+            c["tournament_pairs"] = c.get("tournament_pairs", 0) + ga.population_size  # P/2 in each of two stages
         c["ga_seconds"] += (t1 - t0) + (t3 - t2)
         c["fitness_seconds"] += t2 - t1
         c["batches"] += 1

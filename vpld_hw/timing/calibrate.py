@@ -121,11 +121,16 @@ def calibrate(platforms: Mapping[str, Platform], *, work: Mapping[str, Mapping] 
     from ..tasks.hexapod.encoding import vpld_inputs
 
     if work is None:
+        # two interleaved passes, the minimum of each cost: a neighbour's burst on this shared
+        # machine inflates one pass's CPU times, rarely both
         work = {}
-        for a in ARCHS:
-            if progress:
-                progress(f"measuring the thesis-style hexapod {a} here")
-            work[a] = measure_hexapod(a)
+        for rnd in (1, 2):
+            for a in ARCHS:
+                if progress:
+                    progress(f"measuring the thesis-style hexapod {a} here (pass {rnd} of 2)")
+                w = measure_hexapod(a)
+                work[a] = w if a not in work else {k: min(v, work[a][k]) if isinstance(v, float) else v
+                                                     for k, v in w.items()}
     if profiles is None:
         x = vpld_inputs("ground", 10)
         profiles = {a: {b: bus_profile(resolve(f"hexapod-{a}"), b, x) for b in ("axi", "avalon", "pio")} for a in ARCHS}
