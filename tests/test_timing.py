@@ -221,3 +221,27 @@ def test_compare_report(tmp_path):
     assert s["ehw-sim"]["seconds"]["median"] == pytest.approx(float(np.median([r["measured"]["ehw-sim"]["seconds"]
                                                                                for r in data["runs"]])))
     assert "yes, every seed" in (out / "report.md").read_text()
+
+
+@pytest.mark.skipif(not HAVE_CXX, reason="no C++ toolchain")
+def test_compare_resumes_from_checkpoints_and_keeps_other_files(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    args = ["compare", "hexapod", "--runs", "1", "--seed", "4", "--generations", "3", "--checkpoint-every", "1",
+            "--out", str(out)]
+    assert main(args) == 0
+    first = json.loads((out / "compare.json").read_text())
+    ck = sorted(p.relative_to(out).as_posix() for p in (out / "checkpoints").rglob("*.json"))
+    assert ck == ["checkpoints/ehw-sim/seed-4-air.json", "checkpoints/ehw-sim/seed-4-ground.json",
+                  "checkpoints/soft/seed-4-air.json", "checkpoints/soft/seed-4-ground.json"]
+    assert main(args) == 0  # every run finished: resumed from its final checkpoint, nothing re-evolved
+    again = json.loads((out / "compare.json").read_text())
+    for a, b in zip(first["runs"], again["runs"]):
+        assert a["measured"]["ehw-sim"]["counts"] == b["measured"]["ehw-sim"]["counts"]
+        assert a["generations"] == b["generations"]
+    assert (out / "notes.txt").read_text() == "mine"
+    # a damaged checkpoint is refused before anything runs, naming the file
+    (out / "checkpoints" / "ehw-sim" / "seed-4-air.json").write_text("{not json")
+    assert main(args) == 2
+    assert "seed-4-air.json" in capsys.readouterr().err

@@ -20,6 +20,26 @@ def _out_dir(path: str) -> Path:
     return check(path)
 
 
+def _stage_into(out: Path, write) -> None:
+    """``write(tmp)`` fills a temporary directory beside ``out``; its files then move into ``out``.
+
+    Nothing half-written is ever in ``out``, and files of ``out`` the command does not write stay.
+    """
+    import os
+    import shutil
+    import tempfile
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        write(tmp)
+        out.mkdir(exist_ok=True)
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _progress():
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -107,7 +127,6 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from .cache import staged_dir
     from .cli import _console
     from .timing import load_platforms
     from .timing.calibrate import calibrate, write_calibration
@@ -117,25 +136,24 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     with _progress() as bar:
         task = bar.add_task("calibrating", total=None)
         data = calibrate(platforms, progress=lambda m: bar.update(task, description=m))
-    with staged_dir(out) as tmp:
-        write_calibration(data, tmp)
+    _stage_into(out, lambda tmp: write_calibration(data, tmp))
     _console().print(f"checking figures within ±25 %: {data['checking_within']} of {data['checking_total']} "
                      f"-> {out / 'calibration.md'}")
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .cache import staged_dir
     from .cli import _console
     from .timing.compare import run_compare, write_report
 
     out = _out_dir(args.out)
+    ckpt = out / "checkpoints" if args.checkpoint_every else None
     with _progress() as bar:
         task = bar.add_task("starting", total=None)
         data = run_compare(args.arch, runs=args.runs, seed=args.seed, bus=args.bus, platforms_dir=args.platforms,
-                           max_generations=args.generations, progress=lambda m: bar.update(task, description=m))
-    with staged_dir(out) as tmp:
-        write_report(data, tmp)
+                           max_generations=args.generations, checkpoint_dir=ckpt, every=args.checkpoint_every or 10,
+                           progress=lambda m: bar.update(task, description=m))
+    _stage_into(out, lambda tmp: write_report(data, tmp))
     e = data["summary"]["ehw-sim"]["seconds"]["median"]
     _console().print(f"identical traces on soft and ehw-sim: {sum(data['identical_traces'])}/{len(data['seeds'])}; "
                      f"ehw-sim median {e:.1f} s (thesis DE10 131.28 s) -> {out / 'report.md'}")
@@ -175,5 +193,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     h.add_argument("--generations", type=positive("--generations"), default=None,
                    help="maximum generations per phase (default from the task config: 500)")
     h.add_argument("--platforms", default=None, metavar="DIR", help="platform TOML files")
+    h.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
+                   help="checkpoint every K generations into OUT/checkpoints (a rerun resumes from them)")
     h.add_argument("--out", required=True, help="output directory (report.md, compare.json, time/overhead/energy.png)")
     h.set_defaults(func=cmd_compare)

@@ -68,13 +68,14 @@ def _stats(values: list[float]) -> dict:
 
 
 def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: str = "axi", platforms_dir=None,
-                max_generations: int | None = None, progress: Callable[[str], None] | None = None) -> dict:
+                max_generations: int | None = None, checkpoint_dir=None, every: int = 10,
+                progress: Callable[[str], None] | None = None) -> dict:
     """Evolve ``runs`` seeds on soft and ehw-sim, model every deployment; the data of the report."""
     from ..backends import open_evaluator
     from ..tasks.hexapod.config import load_config
     from ..tasks.hexapod.controllers import make_controller, resolve_arch
     from ..tasks.hexapod.encoding import vpld_inputs
-    from ..tasks.hexapod.evolution import evolve_leg
+    from ..tasks.hexapod.evolution import check_checkpoints, evolve_leg
     from .calibrate import _impl
 
     say = progress or (lambda msg: None)
@@ -83,17 +84,26 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
     arch = resolve_arch(arch_name)
     seeds = [seed + i for i in range(runs)]
     soft_ctl = make_controller("vpld", cfg, arch)
-    soft_runs, ehw_runs = [], []
-    for i, s in enumerate(seeds):
-        say(f"soft run {i + 1}/{runs} (seed {s})")
-        soft_runs.append(evolve_leg(soft_ctl, cfg, s, max_generations=max_generations))
+    ckpt = {b: None if checkpoint_dir is None else Path(checkpoint_dir) / b for b in ("soft", "ehw-sim")}
+    for b, d in ckpt.items():  # a corrupt or foreign checkpoint is refused before anything runs
+        if d is not None:
+            check_checkpoints(soft_ctl, cfg, seeds, d)
+            d.mkdir(parents=True, exist_ok=True)
+
+    def evolve(ctl, backend):
+        out = []
+        for i, s in enumerate(seeds):
+            def shown(phase, p, *_a, i=i, s=s):
+                say(f"{backend} run {i + 1}/{runs} (seed {s}) {phase} generation {p.generation} best {p.best_fitness:.4g}")
+            out.append(evolve_leg(ctl, cfg, s, max_generations=max_generations, checkpoint_dir=ckpt[backend],
+                                  every=every, progress=shown))
+        return out
+
+    soft_runs = evolve(soft_ctl, "soft")
     t0 = time.perf_counter()
     with open_evaluator(arch, "ehw-sim", bus=bus) as ev:
         build_s = time.perf_counter() - t0
-        ctl = make_controller("vpld", cfg, arch, evaluator=ev)
-        for i, s in enumerate(seeds):
-            say(f"ehw-sim ({bus}) run {i + 1}/{runs} (seed {s})")
-            ehw_runs.append(evolve_leg(ctl, cfg, s, max_generations=max_generations))
+        ehw_runs = evolve(make_controller("vpld", cfg, arch, evaluator=ev), "ehw-sim")
         measured_cpa = _clocks_per_access(ev.totals())
     identical = [a.best_fitness_per_generation == b.best_fitness_per_generation
                  and all(np.array_equal(a.best_genome[k], b.best_genome[k]) for k in a.best_genome)
