@@ -100,6 +100,11 @@ def cmd_model(args: argparse.Namespace) -> int:
         profiles = {b: bus_profile(arch, b, vpld_inputs("ground", 10)) for b in ("axi", "avalon", "pio")}
     impl = _impl("vpld-hw", work, thesis=False)
     cpa = {"axi": args.clocks_per_access, "avalon": args.clocks_per_access, "pio": args.clocks_per_access}
+    if meta.get("backend") == "ehw-sim" and meta.get("bus") in cpa:  # the run measured its bus's clocks per access
+        acc = sum(r.get("counts", {}).get("bus_reads", 0) + r.get("counts", {}).get("bus_writes", 0) for r in runs)
+        cyc = sum(r.get("counts", {}).get("cycles", 0) for r in runs)
+        if acc:
+            cpa[meta["bus"]] = cyc / acc
     res = []
     for i, r in enumerate(runs):
         counts = r.get("counts") if isinstance(r, dict) else None
@@ -118,7 +123,7 @@ def cmd_model(args: argparse.Namespace) -> int:
     t = Table("deployment", "median time to evolve", "compute / bus / link / fabric per run", "energy")
     for d in deps:
         secs = sorted(x[d]["seconds"] for x in res)
-        m = res[len(res) // 2][d]
+        m = sorted((x[d] for x in res), key=lambda v: v["seconds"])[len(res) // 2]
         p = m["parts_seconds"]
         t.add_row(d, f"{secs[len(secs) // 2]:.4g} s", " / ".join(f"{p[k]:.3g}" for k in ("compute", "bus", "link", "fabric")),
                   f"{m['joules']:.3g} J")
