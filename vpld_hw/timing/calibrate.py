@@ -42,6 +42,7 @@ from typing import Mapping
 
 from .model import Implementation, model_run
 from .platform import Platform
+from .units import si as _fmt
 from .workload import BusProfile, bus_profile, measure_hexapod
 
 __all__ = ["THESIS", "calibrate", "synth_counts", "TOLERANCE"]
@@ -223,18 +224,6 @@ def calibrate(platforms: Mapping[str, Platform], *, work: Mapping[str, Mapping] 
         "checking_within": sum(r["within_tolerance"] for r in rows if r["role"] == "checking"),
         "checking_total": sum(r["role"] == "checking" for r in rows),
     }
-
-
-def _fmt(v) -> str:
-    if isinstance(v, tuple | list):
-        return "–".join(_fmt(x) for x in v)
-    if v >= 1:
-        return f"{v:.3g}"
-    if v >= 1e-3:
-        return f"{v * 1e3:.3g} m"
-    if v >= 1e-6:
-        return f"{v * 1e6:.3g} µ"
-    return f"{v * 1e9:.3g} n"
 
 
 def write_calibration(data: dict, out) -> None:

@@ -30,6 +30,7 @@ import numpy as np
 from .calibrate import THESIS
 from .model import DEPLOYMENTS, MEASURED, model_run
 from .platform import load_platforms
+from .units import si
 from .workload import bus_profile, measure_hexapod
 
 __all__ = ["run_compare", "write_report"]
@@ -187,17 +188,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
 
 
 def _fmt_s(v) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, tuple | list):
-        return "–".join(_fmt_s(x) for x in v)
-    if v >= 1:
-        return f"{v:.2f} s"
-    if v >= 1e-3:
-        return f"{v * 1e3:.2f} ms"
-    if v >= 1e-6:
-        return f"{v * 1e6:.1f} µs"
-    return f"{v * 1e9:.0f} ns"
+    return si(v, "s", 4)
 
 
 def _fmt_j(v) -> str:
