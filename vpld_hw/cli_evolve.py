@@ -15,6 +15,7 @@ from pathlib import Path
 
 from .errors import VpldError
 
+
 def _hidden(text: str) -> tuple[int, ...]:
     try:
         h = tuple(int(t) for t in text.split("-"))

@@ -19,7 +19,7 @@ from .controllers import JOINTS, VPLDController
 from .encoding import vpld_inputs
 from .fitness import air_one, ground_one
 
-__all__ = ["baseline_fitness_fn", "baseline_score_fn", "baseline_ann_fitness_fn"]
+__all__ = ["baseline_ann_fitness_fn", "baseline_fitness_fn", "baseline_score_fn"]
 
 
 def _leg_score(per_joint, start, cfg: HexapodConfig, score) -> float:

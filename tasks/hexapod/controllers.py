@@ -26,7 +26,7 @@ from ...evolve import GenomeSpec
 from .config import HexapodConfig
 from .encoding import N_INPUTS, ann_inputs, decode_sign_magnitude, vpld_inputs
 
-__all__ = ["JOINTS", "PHASES", "VPLDController", "ANNController", "make_controller", "trajectory", "ARCHS"]
+__all__ = ["ARCHS", "JOINTS", "PHASES", "ANNController", "VPLDController", "make_controller", "trajectory"]
 
 JOINTS = ("gamma", "alpha", "beta")  # hip (coxa), femur, knee (tibia): the servos at O, H, K
 PHASES = ("ground", "air")

@@ -24,9 +24,9 @@ exactly ``fitness <= tolerance``, which is the predicate given to the run loop.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -37,7 +37,7 @@ from .config import HexapodConfig
 from .controllers import JOINTS, PHASES
 from .fastfit import flat_fitness, phase_fitness
 
-__all__ = ["phase_seed", "phase_start", "fitness_fn", "evolve_leg", "evolve_runs", "HexapodRun", "combined_spec"]
+__all__ = ["HexapodRun", "combined_spec", "evolve_leg", "evolve_runs", "fitness_fn", "phase_seed", "phase_start"]
 
 
 def phase_seed(seed: int, phase: str) -> int:

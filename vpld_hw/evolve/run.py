@@ -48,9 +48,9 @@ from .genome import Genomes, GenomeSpec
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "GENOME_FORMAT",
     "CountedFitness",
     "FlatFitness",
-    "GENOME_FORMAT",
     "Progress",
     "RunResult",
     "RunsResult",

@@ -38,14 +38,14 @@ generation, which is one reason figures may differ.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 from .model import Implementation, model_run
 from .platform import Platform
 from .units import si as _fmt
 from .workload import BusProfile, bus_profile, measure_hexapod
 
-__all__ = ["THESIS", "calibrate", "synth_counts", "TOLERANCE"]
+__all__ = ["THESIS", "TOLERANCE", "calibrate", "synth_counts"]
 
 TOLERANCE = 0.25
 ARCHS = ("5-5", "10-5", "20-5", "8-8-8-8-5")

@@ -22,8 +22,8 @@ import json
 import platform as _platform
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

@@ -45,14 +45,15 @@ the thesis's figures).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Mapping
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
 from ..errors import VpldError
 from .platform import Platform
 from .workload import BusProfile
 
-__all__ = ["DEPLOYMENTS", "MEASURED", "Deployment", "Implementation", "model_run", "check_counts", "COUNT_FIELDS"]
+__all__ = ["COUNT_FIELDS", "DEPLOYMENTS", "MEASURED", "Deployment", "Implementation", "check_counts", "model_run"]
 
 
 @dataclass(frozen=True)

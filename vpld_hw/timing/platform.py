@@ -34,7 +34,7 @@ from typing import Any
 
 from ..errors import VpldError
 
-__all__ = ["Figure", "Platform", "load_platforms", "KINDS"]
+__all__ = ["KINDS", "Figure", "Platform", "load_platforms"]
 
 KINDS = ("host", "board", "link", "measured")
 # figures each kind must have: table -> names

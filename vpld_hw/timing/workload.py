@@ -26,8 +26,8 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -116,9 +116,9 @@ def bus_profile(arch: Architecture, bus: str, inputs: np.ndarray, *, configs: in
     """
     from ..driver.fake import FakeRegisterFile
     from ..driver.vpld import VpldDriver
+    from ..evolve import GenomeSpec
     from ..gen import regmap as rmap
     from ..soft import compile
-    from ..evolve import GenomeSpec
 
     rm = rmap.build(arch, bus).to_json()
     soft = compile(arch)
@@ -146,24 +146,18 @@ def _driver_access_seconds(arch: Architecture) -> float:
     from ..gen import regmap as rmap
 
     rm = rmap.build(arch, "axi").to_json()
-    fd, path = tempfile.mkstemp(prefix="vpld-devmem-")
-    try:
-        os.write(fd, b"\0" * (rm["span"] + 4096))
-        os.close(fd)
-        bus = DevMemBus(0, rm["span"], path=path)
-        drv = VpldDriver(bus, rm, verify_commits=False)  # a file does not count commits
-        cfg = GenomeSpec.for_vpld(arch, "u").random(30, np.random.default_rng(1))["u"]
-        x = np.random.default_rng(2).integers(0, 2, (10, arch.inputs), dtype=np.uint8)
-        before = sum(bus.counts()[k] for k in ("reads", "writes"))
-        drv.evaluate(cfg, x)
-        per_call = sum(bus.counts()[k] for k in ("reads", "writes")) - before
-        return min_cpu(lambda: drv.evaluate(cfg, x), repeats=5) / per_call
-    finally:
-        try:
-            bus.close()
-        except Exception:
-            pass
-        os.unlink(path)
+    with tempfile.TemporaryDirectory(prefix="vpld-devmem-") as d:
+        path = os.path.join(d, "mem")
+        with open(path, "wb") as fh:
+            fh.write(b"\0" * (rm["span"] + 4096))
+        with DevMemBus(0, rm["span"], path=path) as bus:
+            drv = VpldDriver(bus, rm, verify_commits=False)  # a file does not count commits
+            cfg = GenomeSpec.for_vpld(arch, "u").random(30, np.random.default_rng(1))["u"]
+            x = np.random.default_rng(2).integers(0, 2, (10, arch.inputs), dtype=np.uint8)
+            before = sum(bus.counts()[k] for k in ("reads", "writes"))
+            drv.evaluate(cfg, x)
+            per_call = sum(bus.counts()[k] for k in ("reads", "writes")) - before
+            return min_cpu(lambda: drv.evaluate(cfg, x), repeats=5) / per_call
 
 
 def _ga_generation_seconds(spec, cfg, repeats: int) -> float:
@@ -184,13 +178,17 @@ def _ga_generation_seconds(spec, cfg, repeats: int) -> float:
 
 def measure_hexapod(arch_name: str = "5-5", *, repeats: int = 5, seed: int = 0) -> dict:
     """Unit costs of the hexapod task on this machine (CPU seconds), VPLD ``arch_name`` and ANN 2-2-3."""
-    from ..tasks.hexapod.baseline import baseline_ann_fitness_fn, baseline_fitness_fn, baseline_score_fn
+    from ..soft.reference import ReferenceVPLD
+    from ..tasks.hexapod.baseline import (
+        baseline_ann_fitness_fn,
+        baseline_fitness_fn,
+        baseline_score_fn,
+    )
     from ..tasks.hexapod.config import load_config
     from ..tasks.hexapod.controllers import make_controller
     from ..tasks.hexapod.encoding import vpld_inputs
     from ..tasks.hexapod.evolution import fitness_fn, phase_start
     from ..tasks.hexapod.fastfit import phase_fitness
-    from ..soft.reference import ReferenceVPLD
 
     cfg = load_config()
     rng = np.random.default_rng(seed)
