@@ -233,13 +233,14 @@ def test_compare_resumes_from_checkpoints_and_keeps_other_files(tmp_path, capsys
     assert main(args) == 0
     first = json.loads((out / "compare.json").read_text())
     ck = sorted(p.relative_to(out).as_posix() for p in (out / "checkpoints").rglob("*.json"))
-    assert ck == ["checkpoints/ehw-sim/seed-4-air.json", "checkpoints/ehw-sim/seed-4-ground.json",
-                  "checkpoints/soft/seed-4-air.json", "checkpoints/soft/seed-4-ground.json"]
+    assert ck == ["checkpoints/ehw-sim/seed-4-air.json", "checkpoints/ehw-sim/seed-4-ground.json"]
     assert main(args) == 0  # every run finished: resumed from its final checkpoint, nothing re-evolved
     again = json.loads((out / "compare.json").read_text())
     for a, b in zip(first["runs"], again["runs"]):
         assert a["measured"]["ehw-sim"]["counts"] == b["measured"]["ehw-sim"]["counts"]
         assert a["generations"] == b["generations"]
+    assert again["clocks_per_access"]["axi"] == pytest.approx(first["clocks_per_access"]["axi"])
+    assert again["all_identical"]
     assert (out / "notes.txt").read_text() == "mine"
     # a damaged checkpoint is refused before anything runs, naming the file
     (out / "checkpoints" / "ehw-sim" / "seed-4-air.json").write_text("{not json")

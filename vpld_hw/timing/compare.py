@@ -85,27 +85,30 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
     arch = resolve_arch(arch_name)
     seeds = [seed + i for i in range(runs)]
     soft_ctl = make_controller("vpld", cfg, arch)
-    ckpt = {b: None if checkpoint_dir is None else Path(checkpoint_dir) / b for b in ("soft", "ehw-sim")}
-    for b, d in ckpt.items():  # a corrupt or foreign checkpoint is refused before anything runs
-        if d is not None:
-            check_checkpoints(soft_ctl, cfg, seeds, d)
-            d.mkdir(parents=True, exist_ok=True)
+    # Only the co-simulated runs checkpoint: the soft ones take milliseconds, and their measured
+    # time should be the evolution's, not checkpoint writes' (nor the progress display's).
+    ckpt = None if checkpoint_dir is None else Path(checkpoint_dir) / "ehw-sim"
+    if ckpt is not None:  # a corrupt or foreign checkpoint is refused before anything runs
+        check_checkpoints(soft_ctl, cfg, seeds, ckpt)
+        ckpt.mkdir(parents=True, exist_ok=True)
 
-    def evolve(ctl, backend):
-        out = []
-        for i, s in enumerate(seeds):
-            def shown(phase, p, *_a, i=i, s=s):
-                say(f"{backend} run {i + 1}/{runs} (seed {s}) {phase} generation {p.generation} best {p.best_fitness:.4g}")
-            out.append(evolve_leg(ctl, cfg, s, max_generations=max_generations, checkpoint_dir=ckpt[backend],
-                                  every=every, progress=shown))
-        return out
-
-    soft_runs = evolve(soft_ctl, "soft")
+    soft_runs = []
+    for i, s in enumerate(seeds):
+        say(f"soft run {i + 1}/{runs} (seed {s})")
+        soft_runs.append(evolve_leg(soft_ctl, cfg, s, max_generations=max_generations))
     t0 = time.perf_counter()
     with open_evaluator(arch, "ehw-sim", bus=bus) as ev:
         build_s = time.perf_counter() - t0
-        ehw_runs = evolve(make_controller("vpld", cfg, arch, evaluator=ev), "ehw-sim")
-        measured_cpa = _clocks_per_access(ev.totals())
+        ctl = make_controller("vpld", cfg, arch, evaluator=ev)
+        ehw_runs = []
+        for i, s in enumerate(seeds):
+            def shown(phase, p, *_a, i=i, s=s):
+                say(f"ehw-sim run {i + 1}/{runs} (seed {s}) {phase} generation {p.generation} best {p.best_fitness:.4g}")
+            ehw_runs.append(evolve_leg(ctl, cfg, s, max_generations=max_generations, checkpoint_dir=ckpt,
+                                       every=every, progress=shown))
+    # clocks per access as the runs recorded them (also right for runs resumed from their checkpoints)
+    measured_cpa = _clocks_per_access({k: sum(r.counts.get(k, 0) for r in ehw_runs)
+                                       for k in ("bus_reads", "bus_writes", "cycles")})
     identical = [a.best_fitness_per_generation == b.best_fitness_per_generation
                  and all(np.array_equal(a.best_genome[k], b.best_genome[k]) for k in a.best_genome)
                  for a, b in zip(soft_runs, ehw_runs)]
