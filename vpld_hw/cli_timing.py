@@ -67,8 +67,7 @@ def cmd_model(args: argparse.Namespace) -> int:
     from .arch import resolve
     from .cli import _console, _dump, _out_path, _write_text
     from .tasks.hexapod.encoding import vpld_inputs
-    from .timing import DEPLOYMENTS, load_platforms, model_run
-    from .timing.calibrate import _impl
+    from .timing import DEPLOYMENTS, Implementation, load_platforms, model_run
     from .timing.workload import bus_profile, measure_hexapod
 
     deps = list(DEPLOYMENTS) if args.deployment == "all" else [args.deployment]
@@ -98,7 +97,7 @@ def cmd_model(args: argparse.Namespace) -> int:
         work = measure_hexapod(short)
         bar.update(task, description="bus profiles")
         profiles = {b: bus_profile(arch, b, vpld_inputs("ground", 10)) for b in ("axi", "avalon", "pio")}
-    impl = _impl("vpld-hw", work, thesis=False)
+    impl = Implementation.from_work("vpld-hw", work, thesis=False)
     cpa = {"axi": args.clocks_per_access, "avalon": args.clocks_per_access, "pio": args.clocks_per_access}
     if meta.get("backend") == "ehw-sim" and meta.get("bus") in cpa:  # the run measured its bus's clocks per access
         acc = sum(r.get("counts", {}).get("bus_reads", 0) + r.get("counts", {}).get("bus_writes", 0) for r in runs)

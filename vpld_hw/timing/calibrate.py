@@ -102,18 +102,6 @@ def synth_counts(generations: float, work: Mapping, *, units: int = 3, ann: bool
             "ga_seconds": generations * work["ga_generation_s"]}
 
 
-def _impl(name: str, w: Mapping, *, ann: bool = False, thesis: bool = True, **extra) -> Implementation:
-    if thesis:
-        soft = w["ann_baseline_individual_s"] if ann else w["baseline_individual_s"]
-        task = w["baseline_task_individual_s"]
-        step = w["ann_step_s"] if ann else w["baseline_step_s"]
-    else:
-        soft = w["ann_fused_individual_s"] if ann else w["fused_individual_s"]
-        task = w["task_individual_s"]
-        step = w["ann_step_s"] if ann else w["step_s"]
-    return Implementation(name, soft, task, step, w["driver_access_s"], **extra)
-
-
 def calibrate(platforms: Mapping[str, Platform], *, work: Mapping[str, Mapping] | None = None,
               profiles: Mapping[str, Mapping[str, BusProfile]] | None = None,
               clocks_per_access: Mapping[str, float] | None = None, progress=None) -> dict:
@@ -142,12 +130,12 @@ def calibrate(platforms: Mapping[str, Platform], *, work: Mapping[str, Mapping] 
         return model_run(synth_counts(gens, work[arch], ann=ann), dep, platforms, impl, profiles[arch], cpa)
 
     # 1. code factor from VPLD 5-5 on the PC
-    base = run("5-5", THESIS["vpld_generations"]["5-5"], "vpld-pc", _impl("thesis", w55))
+    base = run("5-5", THESIS["vpld_generations"]["5-5"], "vpld-pc", Implementation.from_work("thesis", w55))
     factor = THESIS["vpld_pc_s"]["5-5"] / base["seconds"]
     # 3. the thesis's DE10 register interface: per unit and vector from the propagation delay (473 us, read
     # as one unit on one input: see the module docstring), per CBS field from EHW 5-5's 131.28 s
     probe = run("5-5", THESIS["ehw_generations"]["5-5"], "ehw-de10",
-                _impl("thesis", w55, code_factor=factor, field_io={"host": "de10-nano", "field_s": 0.0, "vector_s": 0.0}))
+                Implementation.from_work("thesis", w55, code_factor=factor, field_io={"host": "de10-nano", "field_s": 0.0, "vector_s": 0.0}))
     vector_s = THESIS["delay_ehw_de10_s"] - probe["unit_delay_s"]
     c = synth_counts(THESIS["ehw_generations"]["5-5"], w55)
     p55 = profiles["5-5"]["axi"]
@@ -156,7 +144,7 @@ def calibrate(platforms: Mapping[str, Platform], *, work: Mapping[str, Mapping] 
     field_io = {"host": "de10-nano", "vector_s": vector_s, "field_s": max(rest / (c["configs"] * p55.cbs_fields), 0.0)}
 
     def thesis_impl(arch, ann=False):
-        return _impl("thesis", work[arch], ann=ann, code_factor=factor, field_io=field_io)
+        return Implementation.from_work("thesis", work[arch], ann=ann, code_factor=factor, field_io=field_io)
 
     rows: list[dict] = []
 

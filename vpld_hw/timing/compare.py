@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .calibrate import THESIS
-from .model import DEPLOYMENTS, MEASURED, model_run
+from .model import DEPLOYMENTS, MEASURED, Implementation, model_run
 from .platform import load_platforms
 from .units import si
 from .workload import bus_profile, measure_hexapod
@@ -77,7 +77,6 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
     from ..tasks.hexapod.controllers import make_controller, resolve_arch
     from ..tasks.hexapod.encoding import vpld_inputs
     from ..tasks.hexapod.evolution import check_checkpoints, evolve_leg
-    from .calibrate import _impl
 
     say = progress or (lambda msg: None)
     platforms = load_platforms(platforms_dir)  # bad platform files fail before anything runs
@@ -121,7 +120,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
         if b not in cpa:
             say(f"probing {b} clocks per access")
             cpa[b] = _probe_clocks(arch, b)
-    base = _impl("vpld-hw", work, thesis=False)
+    base = Implementation.from_work("vpld-hw", work, thesis=False)
     per_run = []
     for sr, er in zip(soft_runs, ehw_runs):
         # the scoring costs as measured in the runs themselves: the soft run's fitness time per individual

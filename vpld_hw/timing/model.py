@@ -103,6 +103,19 @@ class Implementation:
     def as_dict(self) -> dict:
         return dict(self.__dict__)
 
+    @classmethod
+    def from_work(cls, name: str, w: Mapping, *, ann: bool = False, thesis: bool = True, **extra) -> Implementation:
+        """From :func:`~.workload.measure_hexapod`'s costs: the thesis-style code's, or vpld-hw's own."""
+        if thesis:
+            soft = w["ann_baseline_individual_s"] if ann else w["baseline_individual_s"]
+            task = w["baseline_task_individual_s"]
+            step = w["ann_step_s"] if ann else w["baseline_step_s"]
+        else:
+            soft = w["ann_fused_individual_s"] if ann else w["fused_individual_s"]
+            task = w["task_individual_s"]
+            step = w["ann_step_s"] if ann else w["step_s"]
+        return cls(name, soft, task, step, w["driver_access_s"], **extra)
+
 
 def check_counts(counts: Mapping[str, Any], *, source: str = "run") -> dict:
     """The counts the model needs, validated: present, non-negative, consistent."""
