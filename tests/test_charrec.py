@@ -396,3 +396,61 @@ def test_bench_report_structure():
     assert rep["thesis"]["dvpld"]["generations_mean"] == THESIS["dvpld"]["generations_mean"] == 930
     # fewer than 30 runs never meet the speed target
     assert rep["targets"]["dvpld_median_seconds_to_solution"]["met"] is False
+    # noise accuracy per controller: every run's best genome on the seeded noisy sets (quick: 10 per letter)
+    nz = st["noise"]
+    assert nz["flips"] == [1, 2, 3, 4, 5] == rep["noise"]["flips"] and nz["trials_per_letter"] == 10
+    assert nz["seeds"] == [1, 2, 3] and len(nz["accuracy_per_run"]) == 3
+    acc = np.asarray(nz["accuracy_per_run"])
+    assert acc.shape == (3, 5) and ((acc >= 0) & (acc <= 1)).all()
+    assert np.allclose(nz["mean"], acc.mean(0)) and nz["min"] == acc.min(0).tolist() and nz["max"] == acc.max(0).tolist()
+    ctl = make_controller("dvpld", CFG)
+    best = {k: np.stack([r.best_genome[k] for r in results["dvpld"].runs]) for k in ctl.spec.names}
+    sets = noise.noise_sets(CFG, trials=10, seed=CFG.noise_seed)
+    want = noise.accuracy(ctl, best, sets)
+    assert nz["accuracy_per_run"] == want[:, 1:].tolist() and nz["clean_accuracy_per_run"] == want[:, 0].tolist()
+    other = noise.accuracy(ctl, best, noise.noise_sets(CFG, trials=10, seed=CFG.noise_seed + 1))
+    assert other[:, 1:].tolist() != nz["accuracy_per_run"]  # the seed matters: a different noisy set differs
+
+
+def test_letter_value_shortcut_equals_the_softmax_terms():
+    """The fused kernels' per-letter value (comparisons of z where they settle it) equals
+    exp_row + terms bit for bit: ties, near ties, a label at / near / far below the max."""
+    from vpld_hw.tasks.charrec.fastfit import _letter_value
+    from vpld_hw.tasks.charrec.fitness import exp_row, terms
+
+    rng = np.random.default_rng(11)
+    e, x = np.empty(26), np.empty(26)
+    rows = []
+    for _ in range(4000):
+        kind = rng.integers(7)
+        if kind == 0:
+            z = rng.integers(0, 4, 26) / 3.0  # few levels: ties everywhere
+        elif kind == 1:
+            z = np.maximum(rng.normal(0, 3, 26), 0.0)  # ReLU-like, many exact zeros
+        elif kind == 2:
+            z = rng.normal(0, 1, 26)
+            z[rng.integers(26)] = z[rng.integers(26)] + rng.choice([1e-13, -1e-13, 5e-7, 2e-6])  # near ties
+        elif kind == 3:
+            z = rng.uniform(0, 256, 26)
+            z[rng.integers(26)] = z.max() - rng.choice([3.2581, 3.26, 3.27, 1e-7])  # around the 1/G rule
+        elif kind == 4:
+            z = rng.normal(0, 1, 26)
+            z[rng.integers(26)] = -rng.choice([590.0, 610.0, 800.0])  # e near and below underflow
+        elif kind == 5:
+            z = np.full(26, rng.normal())  # all equal
+        else:  # one clear maximum, the rest far below, a second letter 2.5-3.5 below it: x near 1/G
+            z = rng.uniform(-60, -40, 26)
+            z[rng.integers(26)] = 0.0
+            z[rng.integers(26)] = -rng.uniform(2.5, 3.5)
+        rows.append(z)
+    for z in rows:
+        for label in (int(np.argmax(z)), int(rng.integers(26))):
+            for first in (True, False):
+                exp_row(z, e)
+                want, _ = terms(e, label, x, first)
+                assert _letter_value(z, label, first, e, x) == want
+            near_max = np.sort(z)[-2] - z.max()  # the second letter of kind 6, 2.5-3.5 below the max
+            if -3.5 <= near_max <= -2.5:
+                second = int(np.argsort(z)[-2])
+                exp_row(z, e)
+                assert _letter_value(z, second, True, e, x) == terms(e, second, x, True)[0]

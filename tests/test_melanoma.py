@@ -23,7 +23,11 @@ from vpld_hw.tasks.melanoma.dataset import (
 )
 from vpld_hw.tasks.melanoma.evolution import evolve_run
 from vpld_hw.tasks.melanoma.fastfit import Scorer
-from vpld_hw.tasks.melanoma.features import FEATURE_NAMES, glcm_features, lesion_features
+from vpld_hw.tasks.melanoma.features import (
+    FEATURE_NAMES,
+    glcm_features,
+    lesion_features,
+)
 from vpld_hw.tasks.melanoma.ph2 import load_ph2, parse_table
 from vpld_hw.tasks.melanoma.synthetic import synthetic_cases, write_synthetic_ph2
 
@@ -433,3 +437,33 @@ def test_unit_cache_never_returns_another_rows_values():
         one = rows[:1].repeat(3, axis=0)
         vals, slots = cache.lookup(one)
         assert np.array_equal(vals[slots], compute(one))
+
+
+def test_ann_decisions_from_tanh_bounds_equal_the_exact_outputs():
+    """The fused ANN count takes a decision from tanh bounds where they settle it: the bounds hold,
+    and near the threshold (where they cannot settle it) the count is still the exact outputs' one."""
+    import math
+
+    from vpld_hw.tasks.melanoma.fastfit import _tanh_bounds, _tanh_grid
+
+    grid = _tanh_grid()
+    rng = np.random.default_rng(4)
+    pts = np.concatenate([rng.uniform(-12, 12, 20000), rng.normal(0, 0.7, 20000), np.arange(-2600, 2601) / 256.0,
+                          np.nextafter(np.arange(-2600, 2601) / 256.0, 1), [-30.0, 30.0, 0.0, -0.0]])
+    for a in pts:
+        lo, hi = _tanh_bounds(a, grid)
+        assert lo <= math.tanh(a) <= hi and hi - lo < 0.05
+    clf = make_classifier("ann", CFG)
+    x, y = _random_data(seed=2)
+    fused, plain = Scorer(clf, x, y), Scorer(clf, x, y, fused=False)
+    g = clf.spec.unflatten(clf.spec.random_flat(40, np.random.default_rng(5)))
+    out = g["ann.L2"]
+    # output neurons with small weights around a bias near atanh(0.5) = 0.549: means right at the threshold
+    out[:, :, :-1] = 100 + np.random.default_rng(6).integers(-2, 3, out[:, :, :-1].shape)
+    out[:, :, -1] = np.random.default_rng(7).integers(153, 157, out[:, :, -1].shape)
+    flat = clf.spec.flatten(g)
+    scores = plain.outputs(flat)
+    assert (np.abs(scores - 0.5) < 0.02).mean() > 0.5  # most samples straddle the bounds
+    assert len(np.unique(plain.correct(flat))) > 3
+    assert np.array_equal(fused.correct(flat), plain.correct(flat))
+    assert np.array_equal(fused.correct(flat), ((scores > 0.5) == y).sum(axis=1))

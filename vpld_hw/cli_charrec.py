@@ -191,17 +191,21 @@ def cmd_bench(args: argparse.Namespace) -> int:
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("starting", total=None)
         rep, results = run_charrec_bench(runs=args.runs, seed=args.seed, baseline_generations=args.baseline_generations,
-                                         quick=args.quick, progress=lambda m: bar.update(task, description=m))
+                                         quick=args.quick, noise_trials=args.noise_trials,
+                                         progress=lambda m: bar.update(task, description=m))
     if plots is not None:
+        from .tasks.charrec.noise import plot as plot_noise
+
         with _staged(plots) as stage:
             plot_fitness(stage / "fitness.png", results)
             plot_violins(stage / "violin.png", results)
+            plot_noise(stage / "noise.png", {k: rep[k]["noise"] for k in results}, "charrec bench")
     if out_path:
         _write_text(out_path, _dump(rep))
     from rich.table import Table
 
     t = Table("controller", "median s", "CPU median s", "mean s", "thesis mean s", "generations mean", "thesis",
-              "speed-up vs baseline")
+              "speed-up vs baseline", "noise 1..5 px, mean %")
     for kind in ("dvpld", "fvpld", "ann"):
         st, th = rep[kind], rep["thesis"][kind]
 
@@ -211,7 +215,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         t.add_row(kind, fmt(st["seconds_median"]), fmt(st["cpu_seconds_median"]), fmt(st["seconds_mean"]),
                   fmt(th["seconds_mean"]),
                   fmt(st["generations_mean"], ".1f"), str(th["generations_mean"]),
-                  fmt(st["baseline"]["speedup_per_generation"], ".0f") + "x")
+                  fmt(st["baseline"]["speedup_per_generation"], ".0f") + "x",
+                  "/".join(f"{100 * v:.0f}" for v in st["noise"]["mean"]))
     _console().print(t)
     return 0
 
@@ -255,10 +260,12 @@ def add_commands(groups: dict, arch_help: str) -> None:
 
     b = groups["bench"].add_parser("charrec", help="time / generations to recognise A-Z vs the thesis and a thesis-style baseline")
     b.add_argument("--json", metavar="OUT", help="write the report as JSON")
-    b.add_argument("--plots", metavar="DIR", help="also write figures 5-7 / 5-8 (fitness.png, violin.png) into DIR")
+    b.add_argument("--plots", metavar="DIR", help="also write figures 5-7 / 5-8 and the noise accuracy (fitness.png, violin.png, noise.png) into DIR")
     b.add_argument("--runs", type=positive("--runs"), default=30, help="runs per controller (at least 30 for the target)")
     b.add_argument("--baseline-generations", type=positive("--baseline-generations"), default=2,
                    help="generations the thesis-style baseline runs (per controller) for the speed ratio")
     b.add_argument("--quick", action="store_true", help="3 short runs per controller (smoke test)")
     b.add_argument("--seed", type=_seed, default=0, help="first seed")
+    b.add_argument("--noise-trials", type=positive("--noise-trials"), default=None,
+                   help="noisy copies of each letter per flip count for the noise accuracy (default: task.toml's)")
     b.set_defaults(func=cmd_bench)

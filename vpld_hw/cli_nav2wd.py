@@ -89,7 +89,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     from .tasks.nav2wd.arena import task_arena
     from .tasks.nav2wd.config import load_config
     from .tasks.nav2wd.controllers import make_controller
-    from .tasks.nav2wd.evolution import evolve_runs, score_genome
+    from .tasks.nav2wd.evolution import check_checkpoints, evolve_runs, score_genome
     from .tasks.nav2wd.plots import plot_trajectories
 
     task = _choice(args.task, TASK_CHOICES, "--task")
@@ -104,6 +104,9 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     a_te = _shorten(task_arena(cfg, task, args.arena_test or "test"), cfg, args.duration, None)
     seeds = [args.seed + i for i in range(args.runs)]
     G = args.generations if args.generations is not None else cfg.generations
+    ckpt = out / "checkpoints" if args.checkpoint_every else None
+    if ckpt is not None:  # a corrupt or foreign checkpoint: exit 2 before anything is built or run
+        check_checkpoints(ctl, a_ev, seeds, ckpt, population=args.population)
     ev_cm = open_evaluator(ctl.arch, args.backend, bus=args.bus) if _needs_evaluator(ctl, args.backend) \
         else nullcontext(None)
     with ev_cm as ev, Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
@@ -115,7 +118,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
                        info=f"run {i + 1}/{n} seed {p.seed} gen {p.generation} best {p.best_fitness:.2f}")
 
         results = evolve_runs(ctl, a_ev, a_te, seeds, generations=G, population=args.population, ev=ev,
-                              progress=progress)
+                              progress=progress, checkpoint_dir=ckpt, every=args.checkpoint_every or 10)
         best = max(results.runs, key=lambda r: r.best_fitness)
         plots = {}
         for where, arena in (("evolve", a_ev), ("test", a_te)):
@@ -299,6 +302,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--arena-test", default=None, help="arena file to test in (default: the task's shipped one)")
     e.add_argument("--duration", type=duration, default=None, help="override the arenas' run length [s] (short runs)")
     e.add_argument("--starts", type=positive("--starts"), default=None, help="use only the first N evolve starts")
+    e.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
+                   help="checkpoint every K generations into OUT/checkpoints (a rerun with the same arguments resumes)")
     common(e, "evolve")
     e.set_defaults(func=cmd_evolve)
 

@@ -26,6 +26,7 @@ from .baseline import baseline_fitness_fn
 from .config import CharrecConfig, load_config
 from .controllers import KINDS, make_controller
 from .evolution import evolve_runs, fitness_fn, make_ga, training_set
+from .noise import accuracy, noise_sets, summary
 
 __all__ = ["TARGET_SECONDS", "THESIS", "run_charrec_bench"]
 
@@ -60,6 +61,16 @@ def _stats(res) -> dict:
     return s
 
 
+def noise_block(ctl, runs_, sets) -> dict:
+    """Accuracy under 1..5 flipped pixels of each run's best genome (noise.summary over the runs),
+    with the run seeds in the order of ``accuracy_per_run``."""
+    genomes = {k: np.stack([np.asarray(r.best_genome[k]) for r in runs_]) for k in ctl.spec.names}
+    block = summary(accuracy(ctl, genomes, sets), sets)
+    block["seeds"] = [int(r.seed) for r in runs_]
+    block["runs"] = "every run's best genome (solved or not), after the timing"
+    return block
+
+
 def run_charrec_bench(
     *,
     runs: int = 30,
@@ -69,11 +80,18 @@ def run_charrec_bench(
     quick: bool = False,
     max_generations: int | None = None,
     kinds=KINDS,
+    noise_trials: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[dict, dict]:
-    """Returns (report, {controller: RunsResult}) -- the latter for the plots."""
+    """Returns (report, {controller: RunsResult}) -- the latter for the plots.
+
+    Each controller's block also holds ``noise``: accuracy under ``cfg.noise_flips``
+    flipped pixels (``noise_trials`` noisy copies per letter, default task.toml's,
+    drawn from ``cfg.noise_seed``: the same images for every controller).
+    """
     say = progress or (lambda m: None)
     cfg = load_config()
+    sets = noise_sets(cfg, trials=(10 if quick else None) if noise_trials is None else noise_trials)
     n = 3 if quick else int(runs)
     max_g = (300 if quick else None) if max_generations is None else int(max_generations)
     x, labels = training_set(cfg)
@@ -86,6 +104,8 @@ def run_charrec_bench(
         "counting": "generations to the first generation whose best genome recognises all 26 letters "
                     "(fitness 26); statistics over solved runs, as the thesis's tables 5-4 and 5-5",
         "thesis": THESIS,
+        "noise": {"seed": cfg.noise_seed, "flips": [st.flips for st in sets],
+                  "trials_per_letter": int(sets[0].labels.shape[0] // 26)},
     }
     results = {}
     ratios, targets = {}, {}
@@ -109,6 +129,8 @@ def run_charrec_bench(
         st["cpu_seconds_median"] = float(np.median(solved_cpu)) if solved_cpu else None
         st["cpu_seconds_mean"] = float(np.mean(solved_cpu)) if solved_cpu else None
         st["search_space_log10"] = ctl.spec.search_space_log10
+        say(f"{kind}: accuracy under pixel noise")
+        st["noise"] = noise_block(ctl, runs_, sets)
         say(f"{kind}: thesis-style baseline")
         bseeds = [seed + i for i in range(baseline_seeds)]
         bg = 1 if quick else int(baseline_generations)

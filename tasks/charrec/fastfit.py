@@ -26,7 +26,7 @@ from ...ann import ACTIVATIONS, GENE_LIMIT, activate
 from ...evolve.run import FlatFitness
 from ...soft.bits import pack_samples
 from ...soft.lut import _mux_tree, _row, lut_tables
-from .fitness import _group_max, _group_mean, _score, exp_row, terms
+from .fitness import _group_max, _group_mean, terms
 
 __all__ = ["FlatFitness", "flat_fitness"]
 
@@ -160,10 +160,86 @@ def _ann_kernel(flat, sizes, goffs, acts, scales, wtab, x, k, use_max, labels, f
                     for r in range(k):
                         sm += a[g * k + r]
                     z[g] = sm / k
-            exp_row(z, e)
-            v, _ = terms(e, labels[s], xs, first)
-            total += v
+            total += _letter_value(z, labels[s], first, e, xs)
         out[p] = total
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _exp_row_zeros(z, e):
+    """fitness.exp_row with exp(0 - max) computed once: groups of inactive ReLU units are all 0
+    (+0 or -0; either minus max is -max exactly, so every such e[j] is the same number)."""
+    m = z[0]
+    for j in range(1, z.shape[0]):
+        m = max(m, z[j])
+    e0 = math.exp(0.0 - m)
+    for j in range(z.shape[0]):
+        e[j] = e0 if z[j] == 0.0 else math.exp(z[j] - m)
+
+
+# z closer than this to another z is a near tie: its x could round either way, so compute exactly
+_NEAR = 1e-6
+
+
+@njit(cache=True, nogil=True)
+def _letter_value(z, label, first, e, x):
+    """f + g + h of eq. 5.2-5.4 for grouped outputs z, equal to ``terms(exp_row(z))`` bit for bit.
+
+    The value depends only on three integers: how many x_j >= x_label, whether label
+    is the (first) largest, whether x_label > 1/G. exp and x = e / sum(e) keep the order
+    of the z's except where z's are within rounding of each other (exactly equal z's
+    give exactly equal x's). So when no z is near-tied with z_label or with max z
+    (within _NEAR, ~1e9 ulps away from any rounding effect) and x_label is far from
+    underflow, the three integers come from comparisons of z alone; x_label > 1/G is
+    settled too when z_label is the maximum (sum < G unless all are equal) or is far
+    below it (z_label - max < -3.26: e_label < 1/26 <= 1/G ... the softmax cannot reach
+    1/G). Every other letter is computed exactly (``_exp_row_zeros`` + ``terms``).
+    """
+    G = z.shape[0]
+    m = z[0]
+    for j in range(1, G):
+        m = max(m, z[j])
+    zl = z[label]
+    dl = zl - m
+    if dl >= -600.0 and (dl == 0.0 or dl < -3.26) and G <= 26:
+        count = 0
+        n_max = 0
+        arg = -1
+        near = False
+        for j in range(G):
+            d = z[j] - zl
+            if d > _NEAR or z[j] == zl:  # clearly above, or exactly equal (the same x)
+                count += 1
+            elif d >= -_NEAR:
+                near = True
+            if z[j] == m:
+                n_max += 1
+                if arg < 0:
+                    arg = j
+            elif m - z[j] <= _NEAR:
+                near = True
+        if not near:
+            v = (1.0 - count) / G
+            if (arg == label) if first else (count == 1):
+                v += 0.5
+            if dl == 0.0 and n_max < G:  # the label is a maximum and the sum is below G
+                v += 0.5
+            return v
+    _exp_row_zeros(z, e)
+    v, _ = terms(e, label, x, first)
+    return v
+
+
+@njit(cache=True, nogil=True)
+def _score_zeros(z, labels, first, out):
+    """fitness._score with :func:`_exp_row_zeros` (the F-VPLD's ReLU groups are often all 0 too)."""
+    P, N, G = z.shape
+    e = np.empty(G)
+    x = np.empty(G)
+    for p in range(P):
+        acc = 0.0
+        for n in range(N):
+            acc += _letter_value(z[p, n], labels[n], first, e, x)
+        out[p] = acc
 
 
 def flat_fitness(ctl, x: np.ndarray, labels: np.ndarray) -> FlatFitness | None:
@@ -217,6 +293,6 @@ def flat_fitness(ctl, x: np.ndarray, labels: np.ndarray) -> FlatFitness | None:
         kernel(cfg, soft.fab_src, soft.layer_start, xT, y)
         z = np.empty((cfg.shape[0], xT.shape[1], n_groups))
         group(y, k, z)
-        _score(z, lab, first, out)
+        _score_zeros(z, lab, first, out)
 
     return FlatFitness(run_f, ctl.spec)

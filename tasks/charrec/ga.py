@@ -22,9 +22,15 @@ from ...evolve.genome import GenomeSpec
 __all__ = ["SparseMutationGA", "sparse_mutate"]
 
 
-def sparse_mutate(spec: GenomeSpec, flat: np.ndarray, rate: float, rng: np.random.Generator) -> np.ndarray:
-    """Per-gene mutation of ``[n, n_genes]`` with probability ``rate`` (a new array), drawn sparsely."""
-    out = np.array(flat, dtype=np.int32, order="C")
+def sparse_mutate(
+    spec: GenomeSpec, flat: np.ndarray, rate: float, rng: np.random.Generator, *, in_place: bool = False
+) -> np.ndarray:
+    """Per-gene mutation of ``[n, n_genes]`` with probability ``rate``, drawn sparsely.
+
+    A new array, or with ``in_place`` ``flat`` itself (C-contiguous int32) changed and returned.
+    """
+    out = flat if in_place else np.array(flat, dtype=np.int32, order="C")
+    assert out.dtype == np.int32 and out.flags.c_contiguous
     total = out.size
     k = int(rng.binomial(total, rate))
     if k:
@@ -46,5 +52,6 @@ class SparseMutationGA(GA):
         winners, losers = self._tournament(self._score(self._fit))
         ring = winners[self.rng.permutation(winners.shape[0])]
         children = self.spec.crossover_ring(self._pop, ring, self.rng)
-        self._pending = sparse_mutate(self.spec, children, self.mutation_rate, self.rng)
+        # the children are a fresh array: mutated in place (no 1.2 MB copy per generation for the ANN)
+        self._pending = sparse_mutate(self.spec, children, self.mutation_rate, self.rng, in_place=True)
         self._winners, self._losers = winners, losers

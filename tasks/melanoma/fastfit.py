@@ -21,7 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.typed import Dict
 
 from ...soft import pack_samples
 from ...soft.codegen import kernel_module
@@ -33,22 +34,23 @@ __all__ = ["Scorer", "UnitCache"]
 class UnitCache:
     """Outputs ``[S]`` of first-layer units keyed by their gene rows.
 
-    Rows are found by a 64-bit hash (vectorised: sorted keys + searchsorted)
-    and confirmed by comparing the stored genes, so a hash collision can only
-    cost speed, never a wrong value. A slot unused for more than ``keep`` calls
-    may be overwritten by a new row.
+    Rows are found by a 64-bit hash (a numba hash table: hash -> slot) and
+    confirmed by comparing the stored genes, so a hash collision can only cost
+    speed, never a wrong value. A slot unused for more than ``keep`` calls may
+    be overwritten by a new row.
     """
 
-    def __init__(self, compute, n_samples: int, n_genes: int, capacity: int = 2048, keep: int = 2) -> None:
+    def __init__(self, compute, n_samples: int, n_genes: int, capacity: int = 2048, keep: int = 2,
+                 fill=None) -> None:
         self.compute = compute  # rows [m, k] int32 -> values [m, S] float64
+        self.fill = fill  # optional fill(rows [m, k], vals, slots [m]): the same values written into vals[slots]
         self.vals = np.empty((capacity, n_samples))
         self.rows = np.full((capacity, n_genes), -1, dtype=np.int32)
         self.key = np.zeros(capacity, dtype=np.uint64)
         self.age = np.full(capacity, 1 << 30, dtype=np.int64)
         self.keep = keep
         self.mult = np.random.default_rng(0x5EED).integers(1, 2**63, n_genes, dtype=np.uint64) * 2 + 1
-        self._sorted_keys = np.empty(0, dtype=np.uint64)
-        self._sorted_slots = np.empty(0, dtype=np.int64)
+        self.table = Dict.empty(key_type=types.uint64, value_type=types.int64)
         self.hits = self.misses = 0
 
     def _grow(self, need: int) -> None:
@@ -62,41 +64,108 @@ class UnitCache:
     def lookup(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """rows [n, k] int32 -> (values array, [n] row of it holding each unit's outputs)."""
         rows = np.ascontiguousarray(rows, dtype=np.int32)
-        h = (rows.astype(np.uint64) * self.mult).sum(axis=1, dtype=np.uint64)  # wraps modulo 2**64
-        u, first, inv = np.unique(h, return_index=True, return_inverse=True)
-        inv = inv.ravel()
-        urows = rows[first]
-        if not np.array_equal(urows[inv], rows):  # two different rows with one hash: compute directly
-            return self.compute(rows), np.arange(rows.shape[0])
-        n_sorted = self._sorted_keys.size
-        pos = np.minimum(np.searchsorted(self._sorted_keys, u), max(n_sorted - 1, 0))
-        slots = np.full(u.size, -1, dtype=np.int64)
-        if n_sorted:
-            cand = self._sorted_slots[pos]
-            same = (self._sorted_keys[pos] == u) & (self.rows[cand] == urows).all(axis=1)
-            slots[same] = cand[same]
-        miss = np.flatnonzero(slots < 0)
-        self.hits += u.size - miss.size
-        self.misses += miss.size
-        self.age[slots[slots >= 0]] = 0  # rows hit now are never free for this call's misses
-        if miss.size:
-            free = np.flatnonzero(self.age > self.keep)
-            if free.size < miss.size:
-                self._grow(miss.size - free.size)
-                free = np.flatnonzero(self.age > self.keep)
-            take = free[: miss.size]
-            slots[miss] = take
-            self.rows[take] = urows[miss]
-            self.key[take] = u[miss]
-            self.vals[take] = self.compute(urows[miss])
-            # an overwritten slot's old key may collide with a new one: keep the newest entry per key
-            occ = np.flatnonzero(self.rows[:, 0] >= 0)
-            order = occ[np.argsort(self.key[occ], kind="stable")]
-            self._sorted_keys = self.key[order]
-            self._sorted_slots = order
+        n = rows.shape[0]
+        h = np.empty(n, dtype=np.uint64)
+        slots = np.empty(n, dtype=np.int64)
+        misses = np.empty(n, dtype=np.int64)
+        n_miss = _cache_probe(rows, self.mult, self.table, self.rows, self.age, h, slots, misses)
+        if n_miss < 0:  # two different rows with one hash: compute directly
+            return self.compute(rows), np.arange(n)
+        if n_miss:
+            free = int(np.count_nonzero(self.age > self.keep))
+            if free < n_miss:
+                self._grow(n_miss - free)
+            new = np.empty(n_miss, dtype=np.int64)
+            n_new = _cache_insert(rows, h, misses[:n_miss], self.table, self.rows, self.key, self.age, self.keep,
+                                  slots, new)
+            done = abs(n_new) - 1  # every row that went in gets its values, even when the batch stops
+            if self.fill is not None:
+                self.fill(self.rows[new[:done]], self.vals, new[:done])
+            else:
+                self.vals[new[:done]] = self.compute(self.rows[new[:done]])
+            if n_new < 0:
+                return self.compute(rows), np.arange(n)
+            self.misses += done
+            self.hits += n - n_miss
+        else:
+            self.hits += n
         self.age += 1
         self.age[slots] = 0
-        return self.vals, slots[inv]
+        return self.vals, slots
+
+
+@njit(cache=True, nogil=True)
+def _row_hash(rows, i, mult):
+    h = np.uint64(0)
+    for j in range(rows.shape[1]):
+        h += np.uint64(rows[i, j]) * mult[j]  # wraps modulo 2**64
+    return h
+
+
+@njit(cache=True, nogil=True)
+def _same(rows, i, stored, s):
+    for j in range(rows.shape[1]):
+        if rows[i, j] != stored[s, j]:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _cache_probe(rows, mult, table, stored, age, h, slots, misses):
+    """Hits: slots[i] (their age set to 0, so no miss of this call takes them); misses listed.
+    Returns the number of misses, or -1 on a hash shared by two different rows."""
+    c = 0
+    for i in range(rows.shape[0]):
+        hi = _row_hash(rows, i, mult)
+        h[i] = hi
+        if hi in table:
+            s = table[hi]
+            if not _same(rows, i, stored, s):
+                return -1
+            slots[i] = s
+            age[s] = 0
+        else:
+            slots[i] = -1
+            misses[c] = i
+            c += 1
+    return c
+
+
+@njit(cache=True, nogil=True)
+def _cache_insert(rows, h, misses, table, stored, key, age, keep, slots, new):
+    """Misses into free slots (age > keep), each distinct row once, their slots listed in ``new``.
+
+    Returns 1 + how many went in, negated when it stopped at a hash shared by two
+    different rows (the rows that went in are valid entries either way)."""
+    ptr = 0
+    c = 0
+    cap = age.shape[0]
+    for t in range(misses.shape[0]):
+        i = misses[t]
+        hi = h[i]
+        if hi in table:  # the same row earlier in this batch
+            s = table[hi]
+            if not _same(rows, i, stored, s):
+                return -(c + 1)
+            slots[i] = s
+            continue
+        while ptr < cap and age[ptr] <= keep:
+            ptr += 1
+        if ptr == cap:
+            return -(c + 1)  # cannot happen: the caller grew the cache for every miss
+        old = key[ptr]
+        if stored[ptr, 0] >= 0 and old in table and table[old] == ptr:
+            del table[old]
+        for j in range(rows.shape[1]):
+            stored[ptr, j] = rows[i, j]
+        key[ptr] = hi
+        table[hi] = ptr
+        age[ptr] = 0
+        slots[i] = ptr
+        new[c] = ptr
+        c += 1
+        ptr += 1
+    return c + 1
 
 
 @njit(cache=True, nogil=True)
@@ -120,8 +189,13 @@ def _dvpld_correct(words, n, labels, threshold):
 
 
 @njit(cache=True, nogil=True)
-def _ann_hidden(w, xt, out):
-    """Hidden neurons: w [M, m+1] (weights, bias) decoded, xt [m, S] -> out [M, S] = tanh(b + sum w x), in order."""
+def _ann_hidden(w, xt, grid, out, rows_out):
+    """Hidden neurons: w [M, m+1] (weights, bias) decoded, xt [m, S] -> out[rows_out[j]] [4 S]:
+    the sum b + sum w x (in order) | a lower and an upper bound of its tanh | NaN.
+
+    The last quarter gets tanh(sum) only when a decision needs it (:func:`_exact_hidden`):
+    most samples of most genomes are classified from the bounds alone.
+    """
     M = w.shape[0]
     m = xt.shape[0]
     S = xt.shape[1]
@@ -133,8 +207,69 @@ def _ann_hidden(w, xt, out):
             wi = w[j, i]
             for s in range(S):
                 acc[s] += wi * xt[i, s]
+        r = rows_out[j]
         for s in range(S):
-            out[j, s] = math.tanh(acc[s])
+            out[r, s] = acc[s]
+            out[r, S + s] = _tanh_lo(acc[s], grid)
+            out[r, 2 * S + s] = _tanh_hi(acc[s], grid)
+            out[r, 3 * S + s] = np.nan
+
+
+@njit(cache=True, nogil=True)
+def _exact_hidden(h, row, s, S):
+    """tanh of hidden unit ``row`` on sample ``s``, computed once and kept in the cache row."""
+    v = h[row, 3 * S + s]
+    if math.isnan(v):
+        v = math.tanh(h[row, s])
+        h[row, 3 * S + s] = v
+    return v
+
+
+# tanh on a grid, for bounds that settle most decisions without a tanh (see _ann_output_correct)
+_GRID_LO, _GRID_STEP, _GRID_N = -10.0, 1.0 / 256.0, 5121
+# |computed - exact tanh| is a few ulp (<= 4.5e-16 here); 1e-12 covers it for the grid and the value
+_TANH_MARGIN = 1e-12
+
+
+@njit(cache=True, nogil=True)
+def _tanh_grid():
+    """[2, N]: tanh at the grid points minus the margin (lower bounds) and plus it (upper bounds)."""
+    t = np.empty((2, _GRID_N))
+    for k in range(_GRID_N):
+        v = math.tanh(_GRID_LO + k * _GRID_STEP)
+        t[0, k] = v - _TANH_MARGIN
+        t[1, k] = v + _TANH_MARGIN
+    return t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tanh_lo(a, grid):
+    """A lower bound of the computed tanh(a): the grid point at least one cell below a (or -1).
+
+    f is a's position in cells; float rounding can put it a fraction of a cell off,
+    so the point one cell further down is taken. For f >= 1, int(f) = floor(f).
+    """
+    f = (a - _GRID_LO) * (1.0 / _GRID_STEP)  # a power of two: the same rounding as the division
+    if f < 1.0:
+        return -1.0
+    K = grid.shape[1] - 1
+    return grid[0, K] if f > K else grid[0, int(f) - 1]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tanh_hi(a, grid):
+    """An upper bound of the computed tanh(a): the grid point at least one cell above a (or 1)."""
+    f = (a - _GRID_LO) * (1.0 / _GRID_STEP)
+    K = grid.shape[1] - 1
+    if f >= K - 1:
+        return 1.0
+    return grid[1, 0] if f < 0.0 else grid[1, int(f) + 2]  # int(f) <= f + 1 here: still above a
+
+
+@njit(cache=True, nogil=True)
+def _tanh_bounds(a, grid):
+    """(lo, hi) with lo <= tanh(a) <= hi for the computed tanh (a few ulp from the exact one)."""
+    return _tanh_lo(a, grid), _tanh_hi(a, grid)
 
 
 @njit(cache=True, nogil=True)
@@ -142,30 +277,83 @@ def _ann_output_mean(w2, h, slots, out):
     """Output neurons of every genome on the cached hidden rows, then ((o0 + o1) + o2) / 3.
 
     Per sample the same operations in the same order as the ANN (bias, then
-    w_j h_j for j = 0, 1, ...); the loop runs over the samples innermost.
+    w_j h_j for j = 0, 1, ...), with h_j = tanh of the hidden sum (:func:`_exact_hidden`).
     """
     P, n_out, k = w2.shape
     m = k - 1
-    S = h.shape[1]
-    acc = np.empty(S)
+    S = h.shape[1] // 4
+    for p in range(P):
+        for s in range(S):
+            out[p, s] = _exact_output(w2, h, slots, p, s, S, n_out, m)
+
+
+@njit(cache=True, nogil=True)
+def _exact_output(w2, h, slots, p, s, S, n_out, m):
+    """Genome p's output on sample s, exactly as vpld_hw.ann + ((o0 + o1) + o2) / 3."""
+    v = 0.0
+    for q in range(n_out):
+        acc = w2[p, q, m]
+        for j in range(m):
+            acc += w2[p, q, j] * _exact_hidden(h, slots[p, j], s, S)
+        t = math.tanh(acc)
+        v = t if q == 0 else v + t
+    return v / float(n_out)
+
+
+@njit(cache=True, nogil=True)
+def _ann_output_correct(w2, h, slots, labels, threshold, grid, lo_acc, hi_acc):
+    """Per genome: how many samples are classified right, by the exact outputs of :func:`_ann_output_mean`.
+
+    The decision ``((t0 + t1) + t2) / 3 > threshold`` is taken from bounds when
+    they settle it. Each output sum is bounded by the same sum over the hidden
+    bounds (lower bound where the weight is >= 0, upper where it is < 0, or the
+    other way round): rounded * and + are monotone, so the exact sum lies between.
+    tanh is increasing and the computed tanh is within a few ulp of it (the grid
+    bounds carry a margin), and rounded +, / are monotone, so the sum and division
+    of the t_q's bounds bound the exact output. Only samples whose bounds straddle
+    the threshold get computed exactly (:func:`_exact_output`, which fills in the
+    hidden tanh it needs). The count is that of the exact outputs, bit for bit.
+    """
+    P, n_out, k = w2.shape
+    m = k - 1
+    S = h.shape[1] // 4
+    correct = np.zeros(P, dtype=np.int64)
     for p in range(P):
         for q in range(n_out):
             b = w2[p, q, m]
             for s in range(S):
-                acc[s] = b
+                lo_acc[q, s] = b
+                hi_acc[q, s] = b
             for j in range(m):
                 wj = w2[p, q, j]
                 row = slots[p, j]
-                for s in range(S):
-                    acc[s] += wj * h[row, s]
-            if q == 0:
-                for s in range(S):
-                    out[p, s] = math.tanh(acc[s])
-            else:
-                for s in range(S):
-                    out[p, s] = out[p, s] + math.tanh(acc[s])
+                if wj >= 0.0:
+                    for s in range(S):
+                        lo_acc[q, s] += wj * h[row, S + s]
+                        hi_acc[q, s] += wj * h[row, 2 * S + s]
+                else:
+                    for s in range(S):
+                        lo_acc[q, s] += wj * h[row, 2 * S + s]
+                        hi_acc[q, s] += wj * h[row, S + s]
+        c = 0
         for s in range(S):
-            out[p, s] = out[p, s] / float(n_out)
+            hi = _tanh_hi(hi_acc[0, s], grid)
+            for q in range(1, n_out):
+                hi = hi + _tanh_hi(hi_acc[q, s], grid)
+            if hi / float(n_out) <= threshold:
+                pred = 0
+            else:
+                lo = _tanh_lo(lo_acc[0, s], grid)
+                for q in range(1, n_out):
+                    lo = lo + _tanh_lo(lo_acc[q, s], grid)
+                if lo / float(n_out) > threshold:
+                    pred = 1
+                else:
+                    pred = 1 if _exact_output(w2, h, slots, p, s, S, n_out, m) > threshold else 0
+            if pred == labels[s]:
+                c += 1
+        correct[p] = c
+    return correct
 
 
 @njit(cache=True, nogil=True)
@@ -214,12 +402,17 @@ class Scorer:
             self._h = clf.net.layers[0]
             self._k1 = (m + 1) * self._h
 
+            grid = self._grid = _tanh_grid()
+
             def hidden(rows: np.ndarray) -> np.ndarray:
-                out = np.empty((rows.shape[0], xt.shape[1]))
-                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, out)
+                out = np.empty((rows.shape[0], 4 * xt.shape[1]))
+                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, grid, out, np.arange(rows.shape[0]))
                 return out
 
-            self.cache = UnitCache(hidden, self.n, m + 1)
+            def fill(rows: np.ndarray, vals: np.ndarray, slots: np.ndarray) -> None:
+                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, grid, vals, slots)
+
+            self.cache = UnitCache(hidden, 4 * self.n, m + 1, fill=fill)
         elif clf.kind == "dvpld":
             self._xr = pack_samples(self.x)
         else:
@@ -242,16 +435,22 @@ class Scorer:
 
             self.cache = UnitCache(fabs, self.n, a.muxes + 1)
 
+    def _ann_parts(self, flat: np.ndarray):
+        """ANN: (cached hidden outputs, [P, hidden] their rows per genome, output weights [P, 3, hidden+1])."""
+        P = flat.shape[0]
+        g = np.ascontiguousarray(flat, dtype=np.int32)
+        vals, slots = self.cache.lookup(g[:, : self._k1].reshape(P * self._h, -1))
+        w2 = (g[:, self._k1 :].reshape(P, self.clf.net.layers[1], self._h + 1).astype(np.float64) - 100) / 100.0
+        return vals, slots.reshape(P, self._h), w2
+
     def scores_fused(self, flat: np.ndarray) -> np.ndarray:
         """F-VPLD / ANN: the classifier outputs [P, N] by the fused path (equal to :meth:`outputs`)."""
         clf = self.clf
         P = flat.shape[0]
         if isinstance(clf, ANNClassifier):
-            g = np.ascontiguousarray(flat, dtype=np.int32)
-            vals, slots = self.cache.lookup(g[:, : self._k1].reshape(P * self._h, -1))
-            w2 = (g[:, self._k1 :].reshape(P, clf.net.layers[1], self._h + 1).astype(np.float64) - 100) / 100.0
+            vals, slots, w2 = self._ann_parts(flat)
             scores = np.empty((P, self.n))
-            _ann_output_mean(w2, vals, slots.reshape(P, self._h), scores)
+            _ann_output_mean(w2, vals, slots, scores)
             return scores
         cfg = clf.configs(flat)
         l1 = self._l1
@@ -273,6 +472,10 @@ class Scorer:
         thr = float(clf.threshold)
         if clf.kind == "dvpld":
             return _dvpld_correct(self.ev.evaluate_words(clf.configs(flat), self._xr), self.n, self.y, thr)
+        if isinstance(clf, ANNClassifier):
+            vals, slots, w2 = self._ann_parts(flat)
+            lo, hi = np.empty((w2.shape[1], self.n)), np.empty((w2.shape[1], self.n))
+            return _ann_output_correct(w2, vals, slots, self.y, thr, self._grid, lo, hi)
         return _correct(self.scores_fused(flat), self.y, thr)
 
     # ---------------------------------------------------------------- API

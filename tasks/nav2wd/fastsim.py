@@ -17,9 +17,21 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .physics import NA, NS, NT, RUNNING, advance, rpm_float, rpm_sign_magnitude, sense, start_episode, terms, thermometer
+from .physics import (
+    NA,
+    NS,
+    NT,
+    RUNNING,
+    advance,
+    rpm_float,
+    rpm_sign_magnitude,
+    sense,
+    start_episode,
+    terms,
+    thermometer,
+)
 
-__all__ = ["simulate_flat", "FUSED_TABLES"]
+__all__ = ["FUSED_TABLES", "simulate_flat"]
 
 # the float FE tables whose functions the kernel repeats (others take the Evaluator path)
 FUSED_TABLES = ("arith21-clamp2",)
@@ -27,7 +39,7 @@ FUSED_TABLES = ("arith21-clamp2",)
 
 @njit(cache=True, nogil=True, inline="always")
 def _clamp2(v):
-    return 2.0 if v >= 2.0 else (-2.0 if v <= -2.0 else v)
+    return 2.0 if v >= 2.0 else (-2.0 if v <= -2.0 else v)  # noqa: FURB136 -- comparisons, as the FE is written
 
 
 @njit(cache=True, nogil=True)

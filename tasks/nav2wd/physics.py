@@ -28,8 +28,22 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["PAR", "NA", "NS", "NT", "TERMS", "params", "sense", "advance", "start_episode", "terms", "rpm_sign_magnitude",
-           "rpm_float", "thermometer", "ir_dirs"]
+__all__ = [
+    "NA",
+    "NS",
+    "NT",
+    "PAR",
+    "TERMS",
+    "advance",
+    "ir_dirs",
+    "params",
+    "rpm_float",
+    "rpm_sign_magnitude",
+    "sense",
+    "start_episode",
+    "terms",
+    "thermometer",
+]
 
 # parameter vector layout (params())
 PAR = {name: i for i, name in enumerate((
@@ -160,7 +174,7 @@ def light_reading(x, y, th, offset_deg, par):
 
 @njit(cache=True, nogil=True)
 def _clip01(v):
-    return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+    return 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)  # noqa: FURB136 -- explicit comparisons, as before
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -243,12 +257,12 @@ def _crashed(x, y, par, boxes):
 @njit(cache=True, nogil=True, inline="always")
 def _visit(x, y, par, explorable, visited, acc):
     s = par[_SECTOR]
-    ix = int(math.floor(x / s))
-    iy = int(math.floor(y / s))
-    if 0 <= iy < explorable.shape[0] and 0 <= ix < explorable.shape[1]:
-        if explorable[iy, ix] and not visited[iy, ix]:
-            visited[iy, ix] = True
-            acc[A_CELLS] += 1.0
+    ix = math.floor(x / s)  # an int64 in numba, as in Python
+    iy = math.floor(y / s)
+    inside = 0 <= iy < explorable.shape[0] and 0 <= ix < explorable.shape[1]
+    if inside and explorable[iy, ix] and not visited[iy, ix]:
+        visited[iy, ix] = True
+        acc[A_CELLS] += 1.0
 
 
 @njit(cache=True, nogil=True)

@@ -13,7 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["apply_mutation", "crossover", "crossover_pairs", "mutation_sites", "pair", "second_stage"]
+__all__ = [
+    "apply_mutation",
+    "crossover_segments",
+    "mutation_sites",
+    "pair",
+    "second_stage",
+]
 
 
 @njit(cache=True, nogil=True)
@@ -31,46 +37,42 @@ def pair(perm, score, winners, losers):
 
 
 @njit(cache=True, nogil=True)
-def _cuts(u_row, seg_cut, seg_len, cut):
-    """Per segment: genes below cut[s] come from alpha. A cut segment of length L cuts at
-    1 + floor(u (L-1)); an uncut one comes whole from alpha (u < 0.5) or gamma."""
-    for s in range(seg_len.shape[0]):
-        L = seg_len[s]
-        if seg_cut[s]:
-            cut[s] = 1.0 + np.floor(u_row[s] * (L - 1))
-        else:
-            cut[s] = L if u_row[s] < 0.5 else 0.0
+def _cut(u, cut, L):
+    """How many leading genes of a segment of length L come from alpha, for its draw u: a cut
+    segment cuts at 1 + floor(u (L-1)) (in 1..L-1); an uncut one is whole from alpha (u < 0.5)
+    or from gamma (same float arithmetic as the per-gene select this replaced)."""
+    if cut:
+        return int(1.0 + np.floor(u * (L - 1)))
+    return L if u < 0.5 else 0
 
 
 @njit(cache=True, nogil=True)
-def crossover(pop, ring, u, seg_cut, seg_len, seg_of, pos, out):
-    """Child i of parents pop[ring[i]] (alpha) and pop[ring[(i+1) % n]] (gamma), one draw u[i, s] per segment.
+def crossover_segments(pop_a, rows_a, pop_g, rows_g, u, seg_cut, seg_len, seg_start, out):
+    """Child i from alpha pop_a[rows_a[i]] and gamma pop_g[rows_g[i]], segment by segment.
 
-    Cut segment of length L: alpha below 1 + floor(u (L-1)); otherwise the segment whole
-    from alpha (u < 0.5) or gamma - the same float arithmetic as GenomeSpec.crossover_flat.
+    Segments are contiguous runs of the flat genome (gene ``seg_start[s] + k`` is
+    at position ``k`` of segment ``s``); each is two copies instead of a per-gene
+    select through segment/position tables (0.56 -> 0.33 ms per generation for the
+    6006-gene ANN 35-52-78). tests/test_evolve_kernels.py holds it equal to the
+    numpy operator, offspring and rng state.
     """
-    n = ring.shape[0]
+    n = rows_a.shape[0]
     S = seg_len.shape[0]
-    G = pop.shape[1]
-    cut = np.empty(S)
     for i in range(n):
-        ra = ring[i]
-        rg = ring[(i + 1) % n]
-        _cuts(u[i], seg_cut, seg_len, cut)
-        for g in range(G):
-            out[i, g] = pop[ra, g] if pos[g] < cut[seg_of[g]] else pop[rg, g]
-
-
-@njit(cache=True, nogil=True)
-def crossover_pairs(alpha, gamma, u, seg_cut, seg_len, seg_of, pos, out):
-    """As :func:`crossover` for explicit parent rows alpha[i], gamma[i]."""
-    n, G = alpha.shape
-    S = seg_len.shape[0]
-    cut = np.empty(S)
-    for i in range(n):
-        _cuts(u[i], seg_cut, seg_len, cut)
-        for g in range(G):
-            out[i, g] = alpha[i, g] if pos[g] < cut[seg_of[g]] else gamma[i, g]
+        a = pop_a[rows_a[i]]
+        g = pop_g[rows_g[i]]
+        o = out[i]
+        for s in range(S):
+            L = seg_len[s]
+            st = seg_start[s]
+            if L == 1:  # a FE / bias gene: never cut, from alpha when u < 0.5 (no loop to set up)
+                o[st] = a[st] if u[i, s] < 0.5 else g[st]
+                continue
+            c = _cut(u[i, s], seg_cut[s], L)
+            for k in range(st, st + c):
+                o[k] = a[k]
+            for k in range(st + c, st + L):
+                o[k] = g[k]
 
 
 @njit(cache=True, nogil=True)

@@ -202,7 +202,7 @@ class GA:
         winners, losers = self._tournament(self._score(self._fit))
         ring = winners[self.rng.permutation(winners.shape[0])]
         children = self.spec.crossover_ring(self._pop, ring, self.rng)
-        self._pending = self.spec.mutate_flat(children, self.mutation_rate, self.rng)
+        self._pending = self.spec.mutate_flat(children, self.mutation_rate, self.rng, in_place=True)
         self._winners, self._losers = winners, losers
 
     def _second_tournament(self, children: np.ndarray, f: np.ndarray) -> None:

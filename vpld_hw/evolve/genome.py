@@ -328,6 +328,10 @@ class GenomeSpec:
         self._seg_cut = np.asarray(seg_cut, dtype=bool)
         self._seg_of = np.concatenate(seg_of)
         self._pos = np.concatenate(pos)
+        # segments are contiguous runs of the flat genome, in order (the kernels copy them whole)
+        self._seg_start = np.concatenate([[0], np.cumsum(self._seg_len)[:-1]]).astype(np.int64)
+        assert np.array_equal(self._seg_of, np.repeat(np.arange(self._seg_len.size), self._seg_len))
+        assert np.array_equal(self._pos, np.arange(start) - self._seg_start[self._seg_of])
 
     @property
     def flat_limits(self) -> np.ndarray:
@@ -357,8 +361,9 @@ class GenomeSpec:
         u = rng.random((n, self._seg_len.size))
         a = np.ascontiguousarray(alpha, dtype=np.int32)
         out = np.empty_like(a)
-        _k.crossover_pairs(a, np.ascontiguousarray(gamma, dtype=np.int32), u, self._seg_cut, self._seg_len,
-                           self._seg_of, self._pos, out)
+        rows = np.arange(n, dtype=np.int64)
+        _k.crossover_segments(a, rows, np.ascontiguousarray(gamma, dtype=np.int32), rows, u, self._seg_cut,
+                              self._seg_len, self._seg_start, out)
         return out
 
     def crossover_ring(self, pop: np.ndarray, ring: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -366,12 +371,19 @@ class GenomeSpec:
         ``crossover_flat(pop[ring], pop[np.roll(ring, -1)], rng)`` with the same draws."""
         u = rng.random((ring.shape[0], self._seg_len.size))
         out = np.empty((ring.shape[0], pop.shape[1]), dtype=np.int32)
-        _k.crossover(pop, ring, u, self._seg_cut, self._seg_len, self._seg_of, self._pos, out)
+        ring = np.ascontiguousarray(ring, dtype=np.int64)
+        pop = np.ascontiguousarray(pop, dtype=np.int32)
+        _k.crossover_segments(pop, ring, pop, np.roll(ring, -1), u, self._seg_cut, self._seg_len, self._seg_start, out)
         return out
 
-    def mutate_flat(self, flat: np.ndarray, rate: float, rng: np.random.Generator) -> np.ndarray:
-        """Per-gene mutation of ``[n, n_genes]`` (a new array); see :meth:`mutate`."""
-        out = np.array(flat, dtype=np.int32, order="C")
+    def mutate_flat(
+        self, flat: np.ndarray, rate: float, rng: np.random.Generator, *, in_place: bool = False
+    ) -> np.ndarray:
+        """Per-gene mutation of ``[n, n_genes]`` (a new array; with ``in_place``, the C-contiguous
+        int32 ``flat`` itself, changed and returned); see :meth:`mutate`."""
+        out = flat if in_place else np.array(flat, dtype=np.int32, order="C")
+        if in_place and (out.dtype != np.int32 or not out.flags.c_contiguous):
+            raise VpldError(source="mutate_flat", field="flat", value=str(out.dtype), expected="C-contiguous int32")
         # float32 draws: twice as fast, and 2**-24 resolution is plenty for rates >= 1e-5
         draws = rng.random(flat.shape, dtype=np.float32)
         rows, cols = self._sites(draws.size)
