@@ -509,3 +509,31 @@ def test_bench_quick_reports_speed_and_agreement():
     run = rep["runs"]["lf-dvpld"]
     assert run["evaluations"] == 100 + 2 * 50 and run["thesis_seconds_to_evolve"] == 25.39
     assert "lf-dvpld fused vs per-step Python" in rep["ratios"]
+
+
+def test_fvpld_kernel_evaluates_only_the_fabs_the_output_reads():
+    """16-1: the output FAB reads at most four layer-1 FABs; the others are skipped, and the results
+    stay equal to the Evaluator path on many genomes."""
+    from vpld_hw.soft.vpld import fab_sources
+    from vpld_hw.tasks.nav2wd.fastsim import _fvpld_program
+
+    ctl = make_controller("oa", "fvpld", CFG)
+    arch = ctl.arch
+    fab_src = np.ascontiguousarray(fab_sources(arch), dtype=np.int64)
+    k1 = arch.muxes + 1
+    flat = ctl.spec.random_flat(40, np.random.default_rng(5))
+    off = ctl.offsets["left"]
+    n_in = arch.inputs
+    last = off + (arch.n_fabs - 1) * k1
+    flat[0, last : last + 4] = [0, 1, 2, 3]  # the output FAB reads layer-1 FABs 0..3
+    flat[1, last : last + 4] = [2, 2, 2, 2]  # ... only FAB 2
+    prog = np.zeros((arch.n_fabs, 6), dtype=np.int64)
+    assert _fvpld_program(flat, 0, off, k1, fab_src, n_in, prog) == 5
+    assert list(prog[:5, 5]) == [1 + n_in + f for f in (0, 1, 2, 3, arch.n_fabs - 1)]
+    assert _fvpld_program(flat, 1, off, k1, fab_src, n_in, prog) == 2
+    arena = dataclasses.replace(task_arena(CFG, "oa", "evolve"), steps=60)
+    noise = noise_for(CFG, arena, 3, 0)
+    a = simulate_flat(ctl, arena, flat, noise)
+    with open_evaluator(arch, "soft") as ev:
+        b = simulate_steps(ctl, arena, ctl.spec.unflatten(flat), noise, ev)
+    assert np.array_equal(a, b)

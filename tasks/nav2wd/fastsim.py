@@ -130,24 +130,47 @@ def _dvpld_rpm(prog, xb, sig, max_rpm):
 
 
 @njit(cache=True, nogil=True)
-def _fvpld_out(flat, p, off, k1, fab_src, x, sig):
-    """One F-VPLD unit (float64) on inputs x -> its output (as vpld_hw's one_f64 kernel)."""
+def _fvpld_program(flat, p, off, k1, fab_src, n_in, prog):
+    """Resolve one F-VPLD unit's CBS into prog [F, 6] (four signal rows, FE code, target row) for the
+    FABs the output FAB depends on, in evaluation order; returns how many.
+
+    A FAB that no path leads from to the output cannot change it (16-1: at most four of the
+    sixteen layer-1 FABs are read), so only the needed ones are evaluated each step, with the
+    same operations, in the same order, as vpld_hw's generated ``one_f64`` kernel.
+    """
     k = k1 - 1
     nf = fab_src.shape[0]
+    needed = np.zeros(nf, dtype=np.bool_)
+    needed[nf - 1] = True
+    for f in range(nf - 1, -1, -1):
+        if needed[f]:
+            at = off + f * k1
+            for j in range(4):
+                row = _row(flat, p, at, j, k, fab_src[f, 0], fab_src[f, 1])
+                if row > n_in:  # rows 1 + n_in + g are FAB g's output
+                    needed[row - 1 - n_in] = True
+    m = 0
+    for f in range(nf):
+        if needed[f]:
+            at = off + f * k1
+            for j in range(4):
+                prog[m, j] = _row(flat, p, at, j, k, fab_src[f, 0], fab_src[f, 1])
+            prog[m, 4] = flat[p, at + k]
+            prog[m, 5] = 1 + n_in + f
+            m += 1
+    return m
+
+
+@njit(cache=True, nogil=True)
+def _fvpld_run(prog, m, x, sig):
+    """One F-VPLD unit on inputs x from its resolved program -> its output (the last FAB's)."""
     n_in = x.shape[0]
     sig[0] = 0.0
     for i in range(n_in):
         sig[1 + i] = x[i]
-    for f in range(nf):
-        at = off + f * k1
-        base = fab_src[f, 0]
-        n = fab_src[f, 1]
-        A = sig[_row(flat, p, at, 0, k, base, n)]
-        B = sig[_row(flat, p, at, 1, k, base, n)]
-        C = sig[_row(flat, p, at, 2, k, base, n)]
-        D = sig[_row(flat, p, at, 3, k, base, n)]
-        sig[1 + n_in + f] = _arith21(flat[p, at + k], A, B, C, D)
-    return sig[n_in + nf]
+    for r in range(m):
+        sig[prog[r, 5]] = _arith21(prog[r, 4], sig[prog[r, 0]], sig[prog[r, 1]], sig[prog[r, 2]], sig[prog[r, 3]])
+    return sig[prog[m - 1, 5]]
 
 
 @njit(cache=True, nogil=True)
@@ -192,9 +215,15 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         hid = np.empty(hidden)
         prog_l = np.zeros((nf, 5), dtype=np.int64)
         prog_r = np.zeros((nf, 5), dtype=np.int64)
+        fprog_l = np.zeros((nf, 6), dtype=np.int64)
+        fprog_r = np.zeros((nf, 6), dtype=np.int64)
+        m_l = m_r = 0
         if kind == 0:
             _dvpld_program(flat, p, offs[0], k1, fab_src, tt, prog_l)
             _dvpld_program(flat, p, offs[1], k1, fab_src, tt, prog_r)
+        elif kind == 1:
+            m_l = _fvpld_program(flat, p, offs[0], k1, fab_src, n_in, fprog_l)
+            m_r = _fvpld_program(flat, p, offs[1], k1, fab_src, n_in, fprog_r)
         start_episode(starts[s], par, explorable, st, acc, visited)
         if record:
             for c in range(4):
@@ -225,8 +254,8 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
                 for j in range(nsens):
                     xf[2 + j] = r[sidx[j]]
                 if kind == 1:
-                    rl = rpm_float(_fvpld_out(flat, p, offs[0], k1, fab_src, xf, sigf), 2.0, max_rpm)
-                    rr = rpm_float(_fvpld_out(flat, p, offs[1], k1, fab_src, xf, sigf), 2.0, max_rpm)
+                    rl = rpm_float(_fvpld_run(fprog_l, m_l, xf, sigf), 2.0, max_rpm)
+                    rr = rpm_float(_fvpld_run(fprog_r, m_r, xf, sigf), 2.0, max_rpm)
                 else:
                     rl = rpm_float(_ann_out(flat, p, offs[0], offs2[0], xf, hid), 1.0, max_rpm)
                     rr = rpm_float(_ann_out(flat, p, offs[1], offs2[1], xf, hid), 1.0, max_rpm)
