@@ -514,8 +514,9 @@ def test_bench_quick_reports_speed_and_agreement():
 def test_fvpld_kernel_evaluates_only_the_fabs_the_output_reads():
     """16-1: the output FAB reads at most four layer-1 FABs; the others are skipped, and the results
     stay equal to the Evaluator path on many genomes."""
-    from vpld_hw.soft.vpld import fab_sources
     from vpld_hw.tasks.nav2wd.fastsim import _fvpld_program
+
+    from vpld_hw.soft.vpld import fab_sources
 
     ctl = make_controller("oa", "fvpld", CFG)
     arch = ctl.arch
