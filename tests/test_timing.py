@@ -246,3 +246,14 @@ def test_compare_resumes_from_checkpoints_and_keeps_other_files(tmp_path, capsys
     (out / "checkpoints" / "ehw-sim" / "seed-4-air.json").write_text("{not json")
     assert main(args) == 2
     assert "seed-4-air.json" in capsys.readouterr().err
+
+
+def test_thesis_figures_beside_each_architecture():
+    from vpld_hw.timing.compare import thesis_beside
+
+    b = thesis_beside("hexapod-10-5")
+    assert b == {"vpld-pc": {"seconds": 0.81}, "ehw-de10": {"seconds": 135.74}}
+    five = thesis_beside("hexapod-5-5")
+    assert five["ehw-de10"] == {"seconds": 131.28, "propagation_delay_s": 473e-6, "joules": 170.0}
+    assert five["vpld-pi"]["seconds"] == 6.95 and five["ehw-serial"]["seconds"] == 130.0
+    assert thesis_beside("example-8-5") == {}

@@ -159,8 +159,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
                            progress=lambda m: bar.update(task, description=m))
     _stage_into(out, lambda tmp: write_report(data, tmp))
     e = data["summary"]["ehw-sim"]["seconds"]["median"]
+    board = (data["thesis"].get("ehw-de10") or {}).get("seconds")
     _console().print(f"identical traces on soft and ehw-sim: {sum(data['identical_traces'])}/{len(data['seeds'])}; "
-                     f"ehw-sim median {e:.1f} s (thesis DE10 131.28 s) -> {out / 'report.md'}")
+                     f"ehw-sim median {e:.1f} s" + (f" (thesis DE10 {board} s)" if board else "")
+                     + f" -> {out / 'report.md'}")
     return 0 if data["all_identical"] else 1
 
 

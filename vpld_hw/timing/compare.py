@@ -35,13 +35,23 @@ from .workload import bus_profile, measure_hexapod
 
 __all__ = ["run_compare", "write_report"]
 
-# the thesis's figure beside each deployment (5-5; seed/INDEX.md)
-THESIS_BESIDE = {
-    "vpld-pc": {"seconds": 0.75, "propagation_delay_s": 27.2e-6, "joules": (93.0, 142.0)},
-    "vpld-pi": {"seconds": 6.95, "propagation_delay_s": (115.6e-6, 156e-6), "joules": 85.5},
-    "ehw-de10": {"seconds": 131.28, "propagation_delay_s": 473e-6, "joules": 170.0},
-    "ehw-serial": {"seconds": 130.0},
-}
+def thesis_beside(arch_name: str) -> dict:
+    """The thesis's figures beside each deployment for architecture ``arch_name`` (seed/INDEX.md).
+
+    Times to evolve exist for every hexapod architecture on the PC and the DE10; the Pi's,
+    the propagation delays, the energies and the serial-link estimate for 5-5 only."""
+    short = arch_name.removeprefix("hexapod-")
+    out: dict = {"vpld-pc": {}, "vpld-pi": {}, "ehw-de10": {}}
+    if short in THESIS["vpld_pc_s"]:
+        out["vpld-pc"]["seconds"] = THESIS["vpld_pc_s"][short]
+        out["ehw-de10"]["seconds"] = THESIS["ehw_de10_s"][short]
+    if short == "5-5":
+        out["vpld-pc"].update(propagation_delay_s=THESIS["delay_vpld_pc_s"], joules=THESIS["energy_pc_j"])
+        out["vpld-pi"].update(seconds=THESIS["vpld_pi_s"]["5-5"], propagation_delay_s=THESIS["delay_vpld_pi_s"],
+                              joules=THESIS["energy_pi_j"])
+        out["ehw-de10"].update(propagation_delay_s=THESIS["delay_ehw_de10_s"], joules=THESIS["energy_de10_j"])
+        out["ehw-serial"] = {"seconds": THESIS["serial_80_generations_s"]}
+    return {k: v for k, v in out.items() if v}
 
 
 def _clocks_per_access(ev_totals: dict) -> float:
@@ -136,6 +146,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
                             for d in DEPLOYMENTS}}
         per_run.append(rec)
     summary = {}
+    beside = thesis_beside(arch.name)
     for d in DEPLOYMENTS:
         rows = [r["modelled"][d] for r in per_run]
         summary[d] = {"label": DEPLOYMENTS[d].label,
@@ -146,7 +157,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
                       "propagation_delay_s": rows[0]["propagation_delay_s"] if rows else None,
                       "joules": _stats([m["joules"] for m in rows]),
                       "joules_max": _stats([m.get("joules_max") for m in rows]),
-                      "thesis": THESIS_BESIDE.get(d)}
+                      "thesis": beside.get(d)}
     for name, runs_ in (("vpld-here", soft_runs), ("ehw-sim", ehw_runs)):
         ind = [r.counts.get("individuals", 0) or 1 for r in runs_]
         fit = [r.counts["fitness_seconds"] / n for r, n in zip(runs_, ind)]
@@ -156,7 +167,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
                          "seconds_per_generation": _stats([r.seconds / max(r.generations, 1) for r in runs_]),
                          "per_evaluation_seconds": {"compute": float(np.mean(gas)) + float(np.mean(fit)) - float(np.mean(bus_s)),
                                                     "bus": float(np.mean(bus_s)), "link": 0.0, "fabric": 0.0},
-                         "thesis": THESIS_BESIDE.get("ehw-de10") if name == "ehw-sim" else None}
+                         "thesis": beside.get("ehw-de10") if name == "ehw-sim" else None}
     e = summary["ehw-sim"]
     e["sim_cpu_seconds"] = _stats([r.counts.get("sim_cpu_seconds") for r in ehw_runs])
     e["build_seconds"] = build_s
@@ -185,7 +196,7 @@ def run_compare(arch_name: str = "5-5", *, runs: int = 5, seed: int = 0, bus: st
         "clocks_per_access": cpa,
         "platforms": {k: p.as_dict() for k, p in platforms.items()},
         "machine": {"python": _platform.python_version(), "processor": _platform.processor() or _platform.machine()},
-        "thesis": {"ehw_de10_s": THESIS["ehw_de10_s"]["5-5"], "vpld_pc_s": THESIS["vpld_pc_s"]["5-5"]},
+        "thesis": beside,
     }
 
 
@@ -292,12 +303,15 @@ def write_report(data: dict, out: Path) -> None:
             f"{_fmt_s(v.get('propagation_delay_s'))} | {energy} | {thesis} |")
     e = s["ehw-sim"]
     d = data["delays"]
+    board = (data["thesis"].get("ehw-de10") or {}).get("seconds")
     lines += [
         "",
         f"Co-simulated EHW: Verilator under cocotb, {data['bus']} bus; simulator CPU per run median "
         f"{_fmt_s(e['sim_cpu_seconds']['median'])}; model build or cache lookup {e['build_seconds']:.1f} s (not "
-        f"counted in the runs). Target: median ≤ 131 s (the thesis's board): "
-        f"**{'met' if e['seconds']['median'] <= 131.28 else 'missed'}** ({_fmt_s(e['seconds']['median'])}).",
+        f"counted in the runs)."
+        + (f" Target: median ≤ {_fmt_s(board)} (the thesis's board, mean): "
+           f"**{'met' if e['seconds']['median'] <= board else 'missed'}** ({_fmt_s(e['seconds']['median'])})."
+           if board is not None else ""),
         "",
         "## Propagation delay (one controller step: three units on one input)",
         "",
