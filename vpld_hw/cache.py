@@ -47,6 +47,23 @@ def write_atomic(path: Path, data: str | bytes) -> None:
 
 
 @contextmanager
+def files_into(out: Path) -> Iterator[Path]:
+    """Fill a temporary directory beside ``out``; on success its files move into ``out``
+    (created if needed), on any failure nothing reaches it. Files of ``out`` the caller
+    does not write stay (unlike :func:`staged_dir`, which replaces the directory)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        yield tmp
+        out.mkdir(exist_ok=True)
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextmanager
 def staged_dir(target: Path, *, replace: bool = True) -> Iterator[Path]:
     """Fill a temporary directory beside ``target``; on success it replaces ``target``
     in one rename, on any failure it is removed. Readers never see a half-made directory.

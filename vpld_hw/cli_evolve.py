@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from .errors import VpldError
@@ -115,6 +112,7 @@ def _evolve(args, cfg, ctl, out, seeds, max_g, ckpt) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from .tasks.hexapod.sim import plot_result, simulate
+    from .cache import files_into
     from .tasks.hexapod.validate import THESIS_TABLE_4_6, deltas_fn, read_genome
 
     cfg = _config(args)
@@ -124,16 +122,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     data = {"task": "hexapod", "genome": str(args.genome), **ctl.meta(), "metrics": res.metrics,
             "thesis_table_4_6": THESIS_TABLE_4_6[ctl.kind]}
     # everything into a temporary directory first, then moved in: no partial output
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
+    with files_into(out) as tmp:
         (tmp / "metrics.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         plot_result(res, tmp, f"({ctl.name}, {args.gait})")
-        out.mkdir(exist_ok=True)
-        for name in ("metrics.json", "trajectory.png", "attitude.png"):
-            os.replace(tmp / name, out / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     m = res.metrics
     from .cli import _console
 

@@ -20,26 +20,6 @@ def _out_dir(path: str) -> Path:
     return check(path)
 
 
-def _stage_into(out: Path, write) -> None:
-    """``write(tmp)`` fills a temporary directory beside ``out``; its files then move into ``out``.
-
-    Nothing half-written is ever in ``out``, and files of ``out`` the command does not write stay.
-    """
-    import os
-    import shutil
-    import tempfile
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        write(tmp)
-        out.mkdir(exist_ok=True)
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
 def _progress():
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -131,6 +111,7 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .cache import files_into
     from .cli import _console
     from .timing import load_platforms
     from .timing.calibrate import calibrate, write_calibration
@@ -140,13 +121,15 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     with _progress() as bar:
         task = bar.add_task("calibrating", total=None)
         data = calibrate(platforms, progress=lambda m: bar.update(task, description=m))
-    _stage_into(out, lambda tmp: write_calibration(data, tmp))
+    with files_into(out) as tmp:
+        write_calibration(data, tmp)
     _console().print(f"checking figures within ±25 %: {data['checking_within']} of {data['checking_total']} "
                      f"-> {out / 'calibration.md'}")
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from .cache import files_into
     from .cli import _console
     from .timing.compare import run_compare, write_report
 
@@ -157,7 +140,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         data = run_compare(args.arch, runs=args.runs, seed=args.seed, bus=args.bus, platforms_dir=args.platforms,
                            max_generations=args.generations, checkpoint_dir=ckpt, every=args.checkpoint_every or 10,
                            progress=lambda m: bar.update(task, description=m))
-    _stage_into(out, lambda tmp: write_report(data, tmp))
+    with files_into(out) as tmp:
+        write_report(data, tmp)
     e = data["summary"]["ehw-sim"]["seconds"]["median"]
     board = (data["thesis"].get("ehw-de10") or {}).get("seconds")
     _console().print(f"identical traces on soft and ehw-sim: {sum(data['identical_traces'])}/{len(data['seeds'])}; "
