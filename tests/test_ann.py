@@ -155,3 +155,71 @@ def test_ga_evolves_an_ann(crossover):
     assert all(b <= a for a, b in itertools.pairwise(h))
     y = net.evaluate_one(res.best_genome, x)[:, 0]
     assert ((y - target) ** 2).sum() == pytest.approx(res.best_fitness)
+
+
+# ---------------------------------------------------------------- the project's tanh
+
+
+def _libm_tanh(xs):
+    import math
+
+    from numba import njit
+
+    @njit
+    def run(xs, out):
+        for i in range(xs.shape[0]):
+            out[i] = math.tanh(xs[i])
+
+    out = np.empty_like(xs)
+    run(xs, out)
+    return out
+
+
+def _own_tanh_loop(xs):
+    """vpld_hw.ann.tanh in a compiled loop (vectorised by LLVM)."""
+    from numba import njit
+
+    from vpld_hw.ann import tanh
+
+    @njit
+    def run(xs, out):
+        for i in range(xs.shape[0]):
+            out[i] = tanh(xs[i])
+
+    out = np.empty_like(xs)
+    run(xs, out)
+    return out
+
+
+def test_tanh_is_within_4_ulp_of_the_c_library_everywhere():
+    xs = np.concatenate([np.linspace(-21.0, 21.0, 2_000_001), np.geomspace(1e-300, 1.0, 200_000),
+                         -np.geomspace(1e-300, 1.0, 200_000), np.random.default_rng(3).normal(0, 2, 500_000)])
+    got, want = _own_tanh_loop(xs), _libm_tanh(xs)
+    ulp = np.abs(got - want) / np.spacing(np.abs(want))
+    assert ulp.max() <= 4.0, (ulp.max(), xs[np.argmax(ulp)])
+    assert np.mean(got == want) > 0.8  # mostly the correctly rounded value itself
+    assert np.array_equal(_own_tanh_loop(-xs), -got)  # odd, bit for bit
+    assert np.all(np.abs(got) <= 1.0)
+
+
+def test_tanh_special_values_and_saturation():
+    from vpld_hw.ann import tanh
+
+    assert tanh(0.0) == 0.0 and not np.signbit(tanh(0.0)) and np.signbit(tanh(-0.0))
+    assert tanh(np.inf) == 1.0 and tanh(-np.inf) == -1.0 and np.isnan(tanh(np.nan))
+    assert tanh(19.07) == 1.0 and tanh(1e308) == 1.0 and tanh(-40.0) == -1.0
+    assert tanh(5e-324) == 5e-324  # the smallest subnormal: tanh x = x
+    xs = np.linspace(0.0, 19.5, 1_000_001)
+    assert np.all(np.diff(_own_tanh_loop(xs)) >= 0.0)  # monotone on a fine grid, up to saturation
+
+
+def test_tanh_same_bits_scalar_vectorised_and_on_every_machine():
+    """The compiled loop (vector code) and single calls give the same bits, and the bits are
+    this function's own (no C library in them): pinned at a few points."""
+    from vpld_hw.ann import tanh
+
+    xs = np.random.default_rng(11).normal(0, 3, 4_001)
+    assert np.array_equal(_own_tanh_loop(xs), np.array([tanh(v) for v in xs]))
+    pins = {1e-9: "0x1.12e0be826d695p-30", 0.1: "0x1.983d7795f413ap-4", 0.5: "0x1.d9353d7568af3p-2",
+            1.0: "0x1.85efab514f394p-1", 3.7: "0x1.ff5fdc948488cp-1", 10.0: "0x1.ffffffdc96f35p-1"}
+    assert {v: tanh(v).hex() for v in pins} == pins

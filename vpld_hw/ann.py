@@ -33,7 +33,7 @@ from numba import njit
 from .errors import VpldError
 from .evolve.genome import Block, Genomes, GenomeSpec
 
-__all__ = ["ACTIVATIONS", "ANN", "GENE_LIMIT", "genes_to_values", "values_to_genes"]
+__all__ = ["ACTIVATIONS", "ANN", "GENE_LIMIT", "genes_to_values", "tanh", "values_to_genes"]
 
 ACTIVATIONS = ("linear", "tanh", "relu", "sigmoid")
 GENE_LIMIT = 201  # -1.00 .. 1.00 in steps of 0.01
@@ -51,11 +51,47 @@ def values_to_genes(values: Any) -> np.ndarray:
     return (np.rint(v * 100.0) + _ZERO).astype(np.int32)
 
 
+# tanh, computed here rather than by the C library's: the same bits on every machine
+# and libm (glibc's, macOS's and numpy's SIMD tanh differ in the last bits, which
+# would make seeded ANN runs machine-dependent), and no call: numba inlines it and
+# vectorises a loop of them (4-5 ns a value here against libm's 14-24 ns; the 2WD
+# ANN spends its time in 34 tanh per robot step). Within 4 ulp of glibc's tanh,
+# equal to it for ~90 % of arguments, monotone (tests/test_ann.py sweeps it).
+# Method: E = e^2|x| - 1 = 2^k (1 + p(r)) - 1 with 2|x| = k ln2 + r, |r| <= ln2 / 2,
+# p the degree-14 Taylor polynomial of e^r - 1 (error < 2^-56 relative there);
+# k = 0 for |x| < ln2 / 4 keeps E = p(r) free of cancellation near 0;
+# tanh|x| = E / (E + 2) = 1 - 2 / (E + 2).
+_LN2_HI = 0.6931467056274414  # ln 2 rounded to 21 bits: k * _LN2_HI is exact for k < 2^32
+_LN2_LO = 4.7493250390316726e-07  # ln 2 - _LN2_HI
+_INV_LN2 = 1.4426950408889634
+_TANH_ONE = 19.5  # tanh(x) rounds to exactly 1.0 beyond 19.06
+_C2, _C3, _C4, _C5, _C6, _C7, _C8, _C9, _C10, _C11, _C12, _C13, _C14 = (1.0 / math.factorial(n) for n in range(2, 15))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def tanh(x):
+    """tanh(x) in float64, the project's one definition (branch-free, so loops of it vectorise)."""
+    a = abs(x)
+    a = _TANH_ONE if a > _TANH_ONE else a  # noqa: FURB136 (min() would not keep NaN, nor vectorise)
+    y = a + a
+    k = np.int64(y * _INV_LN2 + 0.5)
+    r = (y - k * _LN2_HI) - k * _LN2_LO
+    p = r * (1.0 + r * (_C2 + r * (_C3 + r * (_C4 + r * (_C5 + r * (_C6 + r * (_C7 + r * (
+        _C8 + r * (_C9 + r * (_C10 + r * (_C11 + r * (_C12 + r * (_C13 + r * _C14)))))))))))))
+    s = float(np.int64(1) << (k & 63))  # 2^k, exact (k <= 56; a NaN's k is masked, r carries the NaN)
+    e = s * p + (s - 1.0)
+    # one division: E / (E + 2) for |x| < 0.52 (k < 2) keeps the relative accuracy near 0;
+    # above, 1 - 2 / (E + 2) stays monotone up to saturation (E / (E + 2) wobbles by an ulp)
+    d = (e if k < 2 else 2.0) / (e + 2.0)
+    t = d if k < 2 else 1.0 - d
+    return math.copysign(t, x)
+
+
 @njit(cache=True, nogil=True)
 def activate(act, acc):
     """Activation ``ACTIVATIONS[act]`` of one value (kernels that must equal the ANN bit for bit call this)."""
     if act == 1:
-        return math.tanh(acc)
+        return tanh(acc)
     if act == 2:
         return max(0.0, acc)
     if act == 3:

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, types
 from numba.typed import Dict
 
+from ...ann import tanh
 from ...soft import pack_samples
 from ...soft.codegen import kernel_module
 from .classifiers import ANNClassifier
@@ -220,14 +221,14 @@ def _exact_hidden(h, row, s, S):
     """tanh of hidden unit ``row`` on sample ``s``, computed once and kept in the cache row."""
     v = h[row, 3 * S + s]
     if math.isnan(v):
-        v = math.tanh(h[row, s])
+        v = tanh(h[row, s])
         h[row, 3 * S + s] = v
     return v
 
 
 # tanh on a grid, for bounds that settle most decisions without a tanh (see _ann_output_correct)
 _GRID_LO, _GRID_STEP, _GRID_N = -10.0, 1.0 / 256.0, 5121
-# |computed - exact tanh| is a few ulp (<= 4.5e-16 here); 1e-12 covers it for the grid and the value
+# |computed - exact tanh| is a few ulp (vpld_hw.ann.tanh: <= 5 ulp, 5.6e-16); 1e-12 covers it for the grid and the value
 _TANH_MARGIN = 1e-12
 
 
@@ -236,7 +237,7 @@ def _tanh_grid():
     """[2, N]: tanh at the grid points minus the margin (lower bounds) and plus it (upper bounds)."""
     t = np.empty((2, _GRID_N))
     for k in range(_GRID_N):
-        v = math.tanh(_GRID_LO + k * _GRID_STEP)
+        v = tanh(_GRID_LO + k * _GRID_STEP)
         t[0, k] = v - _TANH_MARGIN
         t[1, k] = v + _TANH_MARGIN
     return t
@@ -295,7 +296,7 @@ def _exact_output(w2, h, slots, p, s, S, n_out, m):
         acc = w2[p, q, m]
         for j in range(m):
             acc += w2[p, q, j] * _exact_hidden(h, slots[p, j], s, S)
-        t = math.tanh(acc)
+        t = tanh(acc)
         v = t if q == 0 else v + t
     return v / float(n_out)
 

@@ -12,11 +12,11 @@ repeats vpld_hw.ann._layer.
 
 from __future__ import annotations
 
-import math
-
+import numba
 import numpy as np
 from numba import njit, prange
 
+from ...ann import tanh
 from .physics import (
     NA,
     NS,
@@ -174,20 +174,49 @@ def _fvpld_run(prog, m, x, sig):
 
 
 @njit(cache=True, nogil=True)
-def _ann_out(flat, p, o1, o2, x, hid):
-    """One ANN unit n-H-1, tanh (as vpld_hw.ann._layer: bias first, then w_i x_i in order)."""
-    m = x.shape[0]
-    H = hid.shape[0]
+def _ann_weights(flat, p, u, o1, o2, wh, wo):
+    """Unit u of genome p's ANN (n-H-1), decoded once per episode: wh[u, i, j] the weight of input
+    i to hidden j (transposed, i = n the bias), wo[u, j] the output's weights then its bias.
+
+    Inputs 0 and 1 are the constant logic 0 and 1: wh[u, n, j] holds hidden j's bias with
+    their two terms added, by the same operations in the same order as every step would.
+    """
+    m = wh.shape[1] - 1
+    H = wh.shape[2]
     for j in range(H):
-        row = o1 + j * (m + 1)
-        acc = (flat[p, row + m] - 100) / 100.0
-        for i in range(m):
-            acc += ((flat[p, row + i] - 100) / 100.0) * x[i]
-        hid[j] = math.tanh(acc)
-    acc = (flat[p, o2 + H] - 100) / 100.0
-    for i in range(H):
-        acc += ((flat[p, o2 + i] - 100) / 100.0) * hid[i]
-    return math.tanh(acc)
+        for i in range(m + 1):
+            wh[u, i, j] = (flat[p, o1 + j * (m + 1) + i] - 100) / 100.0
+        acc = wh[u, m, j]
+        acc += wh[u, 0, j] * 0.0
+        acc += wh[u, 1, j] * 1.0
+        wh[u, m, j] = acc
+    for j in range(H + 1):
+        wo[u, j] = (flat[p, o2 + j] - 100) / 100.0
+
+
+@njit(cache=True, nogil=True)
+def _ann_pair(wh, wo, x, hid):
+    """Both wheel units' outputs (left, right), as vpld_hw.ann._layer computes them (bias first,
+    then w_i x_i for i = 0, 1, ...; tanh). Loops over hidden neurons innermost, with plain
+    range indices: they vectorise (tanh included)."""
+    m = x.shape[0]
+    H = hid.shape[1]
+    for u in range(2):
+        for j in range(H):
+            hid[u, j] = wh[u, m, j]  # bias + w_0 * 0 + w_1 * 1 (see _ann_weights)
+        for i in range(2, m):
+            v = x[i]
+            for j in range(H):
+                hid[u, j] += wh[u, i, j] * v
+    for u in range(2):
+        for j in range(H):
+            hid[u, j] = tanh(hid[u, j])
+    acc_l = wo[0, H]
+    acc_r = wo[1, H]
+    for j in range(H):
+        acc_l += wo[0, j] * hid[0, j]
+        acc_r += wo[1, j] * hid[1, j]
+    return tanh(acc_l), tanh(acc_r)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -208,11 +237,14 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         visited = np.zeros(explorable.shape, dtype=np.bool_)
         near = np.zeros(boxes.shape[0], dtype=np.bool_)
         r = np.empty(8)
+        nz = np.empty(8)
         xf = np.empty(n_in)
         xb = np.zeros(n_in, dtype=np.uint8)
         sig8 = np.zeros(1 + n_in + nf, dtype=np.uint8)
         sigf = np.zeros(1 + n_in + nf)
-        hid = np.empty(hidden)
+        hid = np.empty((2, hidden))
+        wh = np.empty((2, n_in + 1, hidden))
+        wo = np.empty((2, hidden + 1))
         prog_l = np.zeros((nf, 5), dtype=np.int64)
         prog_r = np.zeros((nf, 5), dtype=np.int64)
         fprog_l = np.zeros((nf, 6), dtype=np.int64)
@@ -224,6 +256,9 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         elif kind == 1:
             m_l = _fvpld_program(flat, p, offs[0], k1, fab_src, n_in, fprog_l)
             m_r = _fvpld_program(flat, p, offs[1], k1, fab_src, n_in, fprog_r)
+        else:
+            _ann_weights(flat, p, 0, offs[0], offs2[0], wh, wo)
+            _ann_weights(flat, p, 1, offs[1], offs2[1], wh, wo)
         start_episode(starts[s], par, explorable, st, acc, visited)
         if record:
             for c in range(4):
@@ -233,7 +268,9 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         rl = 0.0
         rr = 0.0
         for t in range(T):
-            sees = sense(st, par, ir_dirs, boxes, near, noise[s, t], r)
+            for c in range(8):  # copied, not a view: a view of the shared array would count references
+                nz[c] = noise[s, t, c]  # on it from every thread at every step
+            sees = sense(st, par, ir_dirs, boxes, near, nz, r)
             if kind == 0:
                 xb[0] = 0
                 xb[1] = 1
@@ -257,8 +294,9 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
                     rl = rpm_float(_fvpld_run(fprog_l, m_l, xf, sigf), 2.0, max_rpm)
                     rr = rpm_float(_fvpld_run(fprog_r, m_r, xf, sigf), 2.0, max_rpm)
                 else:
-                    rl = rpm_float(_ann_out(flat, p, offs[0], offs2[0], xf, hid), 1.0, max_rpm)
-                    rr = rpm_float(_ann_out(flat, p, offs[1], offs2[1], xf, hid), 1.0, max_rpm)
+                    yl, yr = _ann_pair(wh, wo, xf, hid)
+                    rl = rpm_float(yl, 1.0, max_rpm)
+                    rr = rpm_float(yr, 1.0, max_rpm)
             advance(st, acc, rl, rr, sees, par, boxes, explorable, visited)
             last = t + 1
             if record:
@@ -306,10 +344,16 @@ def simulate_flat(ctl, arena, flat: np.ndarray, noise: np.ndarray, *, record: bo
     tt = _truth_tables(ctl) if k == "dvpld" else np.zeros(1, dtype=np.int64)
     out = np.zeros((P, S, NT))
     traj = np.zeros((P, S, T + 1, 4) if record else (1, 1, 1, 4))
-    _population(kind, flat, offs, offs2, fab_src, k1, tt, ctl.sensors, hidden, par,
-                ir_dirs(ctl.cfg), np.ascontiguousarray(arena.boxes),
-                arena.explorable, np.ascontiguousarray(arena.starts), np.ascontiguousarray(noise, dtype=np.float64),
-                out, traj, record)
+    # episodes end at different times (a crash ends one early): hand them to the threads
+    # a few at a time rather than in two fixed halves, or one thread waits for the other
+    chunk = numba.set_parallel_chunksize(4)
+    try:
+        _population(kind, flat, offs, offs2, fab_src, k1, tt, ctl.sensors, hidden, par,
+                    ir_dirs(ctl.cfg), np.ascontiguousarray(arena.boxes),
+                    arena.explorable, np.ascontiguousarray(arena.starts),
+                    np.ascontiguousarray(noise, dtype=np.float64), out, traj, record)
+    finally:
+        numba.set_parallel_chunksize(chunk)
     return (out, traj) if record else out
 
 
