@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
-import tempfile
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from pathlib import Path
 
+from .cache import files_into
 from .errors import VpldError
 
 
@@ -26,22 +24,6 @@ def _out_dir(path: str, option: str = "--out") -> Path:
     if not p.parent.exists():
         raise VpldError("parent directory does not exist", field=option, value=path)
     return p
-
-
-@contextmanager
-def _staged(out: Path):
-    """A scratch directory beside ``out``; its files are moved into ``out`` when the block ends cleanly."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        stage = tmp / "stage"
-        stage.mkdir()
-        yield stage
-        out.mkdir(exist_ok=True)
-        for f in sorted(stage.iterdir()):
-            os.replace(f, out / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _controller(args, cfg):
@@ -121,7 +103,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     if hw:
         meta["ehw_sim"] = hw
     title = f"charrec {ctl.name}"
-    with _staged(out) as stage:
+    with files_into(out) as stage:
         report.write(stage, results, title=title, meta=meta, fitness_label="best fitness (26 = all letters)")
         best = max(results.runs, key=lambda r: (r.solved, r.best_fitness, -r.generations))
         save_genome(stage / "best_genome.json", ctl.spec, best.best_genome, {**meta, "seed": best.seed, "noise": None})
@@ -163,7 +145,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     data = {"task": "charrec", "genome": str(args.genome), **ctl.meta(),
             "recognised": {ch: bool(r) for ch, r in zip(LETTERS, rec)}, "recognised_count": int(rec.sum()),
             "noise": acc}
-    with _staged(out) as stage:
+    with files_into(out) as stage:
         (stage / "validation.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         noise.plot(stage / "noise.png", {ctl.kind: acc}, f"charrec {ctl.name}")
     from .cli import _console
@@ -196,7 +178,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if plots is not None:
         from .tasks.charrec.noise import plot as plot_noise
 
-        with _staged(plots) as stage:
+        with files_into(plots) as stage:
             plot_fitness(stage / "fitness.png", results)
             plot_violins(stage / "violin.png", results)
             plot_noise(stage / "noise.png", {k: rep[k]["noise"] for k in results}, "charrec bench")

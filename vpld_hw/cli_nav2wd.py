@@ -10,11 +10,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
+from .cache import files_into
 from .errors import VpldError
 
 TASK_CHOICES = ("oa", "lf", "oalf")
@@ -70,12 +68,6 @@ def _needs_evaluator(ctl, backend: str) -> bool:
     return backend != "soft" or (ctl.arch.datatype == "float" and ctl.arch.table.name not in FUSED_TABLES)
 
 
-def _move_in(tmp: Path, out: Path, names) -> None:
-    out.mkdir(exist_ok=True)
-    for name in names:
-        os.replace(tmp / name, out / name)
-
-
 # ----------------------------------------------------------------------------- evolve
 
 
@@ -127,18 +119,12 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None,
             "seeds": seeds, "config": cfg.source, "arena_evolve": a_ev.summary(), "arena_test": a_te.summary(),
             "thesis_mean_fitness": THESIS_FITNESS[task][kind], "best_run_seed": best.seed}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    extra = ["best_genome.json", "trajectories_evolve.png", "trajectories_test.png"]
-    try:
+    with files_into(out) as tmp:
         save_genome(tmp / "best_genome.json", ctl.spec, best.best_genome, {**meta, "seed": best.seed})
         for where, (arena, (bd, states)) in plots.items():
             plot_trajectories(tmp / f"trajectories_{where}.png", arena, states, f"{ctl.name}, best run (seed {best.seed})",
                               bd["fitness"])
-        report.write(out, results, title=f"nav2wd {ctl.name}", meta=meta, fitness_label="best fitness (eq. 4.52 / 4.58)")
-        _move_in(tmp, out, extra)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        report.write(tmp, results, title=f"nav2wd {ctl.name}", meta=meta, fitness_label="best fitness (eq. 4.52 / 4.58)")
     s = results.summary
     from .cli import _console
 
@@ -222,14 +208,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     data = {"task": "nav2wd", "nav_task": task, "controller": kind, "genome": str(args.genome),
             "backend": args.backend, "arena": arena.summary(), "fitness": bd,
             "thesis_mean_fitness": THESIS_FITNESS[task][kind]}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
+    with files_into(out) as tmp:
         (tmp / "metrics.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         plot_trajectories(tmp / "trajectories.png", arena, states, ctl.name, bd["fitness"])
-        _move_in(tmp, out, ("metrics.json", "trajectories.png"))
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     from .cli import _console
 
     terms = ", ".join(f"{k} {v:.3f}" for k, v in bd.items() if isinstance(v, float) and k not in ("fitness", "duration_s"))
