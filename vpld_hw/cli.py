@@ -332,7 +332,8 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 
 # Modules that add `evolve <task>` / `validate <task>` / `bench <task>` commands
 # through add_commands(groups, arch_help); a new task appends its module here.
-TASK_CLIS = ("cli_cosim", "cli_evolve", "cli_charrec", "cli_nav2wd", "cli_melanoma", "cli_timing")
+TASK_CLIS = ("cli_cosim", "cli_evolve", "cli_charrec", "cli_nav2wd", "cli_melanoma", "cli_timing", "cli_campaign",
+             "cli_report")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -42,27 +42,15 @@ def cmd_platforms(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_model(args: argparse.Namespace) -> int:
-    """The model on the runs of an `evolve hexapod` results.json, for one or every deployment."""
+def model_results(data, src: str, deps: list, platforms, clocks_per_access: float = 4.0, *, work: dict | None = None,
+                  progress=lambda m: None) -> dict:
+    """The model on the runs of a parsed `evolve hexapod --controller vpld` results.json (what `timing model`
+    writes, and what `vpld-hw report` shows): unit costs measured here unless ``work`` is given."""
     from .arch import resolve
-    from .cli import _console, _dump, _out_path, _write_text
     from .tasks.hexapod.encoding import vpld_inputs
-    from .timing import DEPLOYMENTS, Implementation, load_platforms, model_run
+    from .timing import Implementation, model_run
     from .timing.workload import bus_profile, measure_hexapod
 
-    deps = list(DEPLOYMENTS) if args.deployment == "all" else [args.deployment]
-    for d in deps:
-        if d not in DEPLOYMENTS:
-            raise VpldError("unknown deployment", field="--deployment", value=d, expected="all | " + " | ".join(DEPLOYMENTS))
-    out = _out_path(args.json, "--json") if args.json else None
-    platforms = load_platforms(args.platforms)
-    src = str(args.results)
-    try:
-        data = json.loads(Path(args.results).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise VpldError("no such file", source=src) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise VpldError(f"cannot read results: {err}", source=src) from None
     meta = data.get("meta", {}) if isinstance(data, dict) else {}
     if meta.get("task") != "hexapod" or meta.get("controller") != "vpld":
         raise VpldError("not the results of `vpld-hw evolve hexapod --controller vpld`", source=src, field="meta",
@@ -72,13 +60,13 @@ def cmd_model(args: argparse.Namespace) -> int:
         raise VpldError(source=src, field="runs", value=type(runs).__name__, expected="a list of runs")
     arch = resolve(meta["arch"])
     short = arch.name.removeprefix("hexapod-")
-    with _progress() as bar:
-        task = bar.add_task("measuring unit costs here", total=None)
+    if work is None:
+        progress("measuring unit costs here")
         work = measure_hexapod(short)
-        bar.update(task, description="bus profiles")
-        profiles = {b: bus_profile(arch, b, vpld_inputs("ground", 10)) for b in ("axi", "avalon", "pio")}
+    progress("bus profiles")
+    profiles = {b: bus_profile(arch, b, vpld_inputs("ground", 10)) for b in ("axi", "avalon", "pio")}
     impl = Implementation.from_work("vpld-hw", work, thesis=False)
-    cpa = {"axi": args.clocks_per_access, "avalon": args.clocks_per_access, "pio": args.clocks_per_access}
+    cpa = {"axi": clocks_per_access, "avalon": clocks_per_access, "pio": clocks_per_access}
     if meta.get("backend") == "ehw-sim" and meta.get("bus") in cpa:  # the run measured its bus's clocks per access
         acc = sum(r.get("counts", {}).get("bus_reads", 0) + r.get("counts", {}).get("bus_writes", 0) for r in runs)
         cyc = sum(r.get("counts", {}).get("cycles", 0) for r in runs)
@@ -95,6 +83,32 @@ def cmd_model(args: argparse.Namespace) -> int:
         res.append({"seed": r.get("seed"), **{d: model_run(counts, d, platforms, impl, profiles, cpa,
                                                             source=f"{src}: runs[{i}]") for d in deps}})
     rep = {"results": src, "arch": arch.name, "deployments": deps, "runs": res, "work": work}
+    return rep
+
+
+def cmd_model(args: argparse.Namespace) -> int:
+    """The model on the runs of an `evolve hexapod` results.json, for one or every deployment."""
+    from .cli import _console, _dump, _out_path, _write_text
+    from .timing import DEPLOYMENTS, load_platforms
+
+    deps = list(DEPLOYMENTS) if args.deployment == "all" else [args.deployment]
+    for d in deps:
+        if d not in DEPLOYMENTS:
+            raise VpldError("unknown deployment", field="--deployment", value=d, expected="all | " + " | ".join(DEPLOYMENTS))
+    out = _out_path(args.json, "--json") if args.json else None
+    platforms = load_platforms(args.platforms)
+    src = str(args.results)
+    try:
+        data = json.loads(Path(args.results).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise VpldError("no such file", source=src) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise VpldError(f"cannot read results: {err}", source=src) from None
+    with _progress() as bar:
+        task = bar.add_task("measuring unit costs here", total=None)
+        rep = model_results(data, src, deps, platforms, args.clocks_per_access,
+                            progress=lambda m: bar.update(task, description=m))
+    res = rep["runs"]
     if out:
         _write_text(out, _dump(rep))
     from rich.table import Table

@@ -231,7 +231,8 @@ def evolve_run(ctl, arena_evolve, arena_test, seed: int, *, generations: int | N
     }
     return NavRun(seed=r.seed, generations=g_conv, seconds=stamps[g_conv], solved=True, best_fitness=r.best_fitness,
                   best_fitness_per_generation=r.best_fitness_per_generation, best_genome=r.best_genome,
-                  evaluations=r.evaluations, generations_run=r.generations, seconds_run=r.seconds, nav=nav)
+                  evaluations=r.evaluations, counts=r.counts, generations_run=r.generations, seconds_run=r.seconds,
+                  nav=nav)
 
 
 def evolve_runs(ctl, arena_evolve, arena_test, seeds, *, generations=None, population=None, ev=None,

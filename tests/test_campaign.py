@@ -1,0 +1,337 @@
+"""Campaigns (`vpld-hw campaign`): bad configs refused up front, runs resumable and never mixed,
+the same results on the local pool and a Dask cluster, a killed worker or Ctrl-C losing nothing."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from vpld_hw.campaign import load_campaign, run_campaign, shipped_campaigns
+from vpld_hw.cli import main
+from vpld_hw.errors import VpldError
+
+# what a run's result holds that depends on the machine's speed, not on the seed and settings
+_TIMING = {"seconds", "seconds_run", "counts"}
+
+
+def _untimed(v):
+    if isinstance(v, dict):
+        return {k: _untimed(x) for k, x in v.items() if k not in _TIMING and not k.endswith("_seconds")}
+    return [_untimed(x) for x in v] if isinstance(v, list) else v
+
+
+def _science(record: dict) -> dict:
+    return _untimed(record["results"]["runs"][0])
+
+
+def _records(d: Path) -> dict:
+    return {(p.parent.name, p.name): json.loads(p.read_text()) for p in sorted((d / "runs").glob("*/seed-*.json"))}
+
+
+def _write(tmp: Path, name: str, text: str) -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+FAST = """
+name = "fast"
+seeds = 2
+checkpoint_every = 3
+[[grid]]
+task = "hexapod"
+controller = "vpld"
+arch = "5-5"
+options = { generations = 12 }
+[[grid]]
+task = "charrec"
+controller = "fvpld"
+options = { generations = 12 }
+seeds = [5]
+"""
+
+# a run of a few seconds, checkpointed often: long enough to be killed or interrupted mid-run
+LONG = """
+name = "long"
+seeds = [3, 4]
+retries = 1
+checkpoint_every = 4
+[[grid]]
+task = "nav2wd"
+controller = "ann"
+options = { task = "oa", generations = 120, population = 100 }
+"""
+
+
+# ----------------------------------------------------------------------------- configs
+
+
+def test_shipped_configs_load_and_name_their_cells():
+    ship = shipped_campaigns()
+    assert {"smoke", "chapter4", "chapter5", "chapter6-hexapod", "chapter6-2wd"} <= set(ship)
+    for name in ship:
+        c = load_campaign(name)
+        assert c.cells and c.n_runs == sum(len(cell.seeds) for cell in c.cells)
+        assert len({cell.key for cell in c.cells}) == len(c.cells)
+    ch4 = load_campaign("chapter4")
+    tasks = {(cell.task, cell.controller) for cell in ch4.cells}
+    assert {("hexapod", "vpld"), ("hexapod", "ann"), ("nav2wd", "dvpld"), ("nav2wd", "fvpld"), ("nav2wd", "ann")} <= tasks
+    assert any(cell.options.get("backend") == "ehw-sim" for cell in ch4.cells)
+    assert all(len(cell.seeds) >= 100 for cell in ch4.cells)  # the thesis's 100-300 seeds per cell
+
+
+@pytest.mark.parametrize("entry, text, field", [
+    ("task", 'task = "hexapodd"\ncontroller = "vpld"', "grid[0].task"),
+    ("controller", 'task = "nav2wd"\ncontroller = "vpld"', "grid[0].controller"),
+    ("arch", 'task = "hexapod"\ncontroller = "vpld"\narch = ["5-5", "7-7"]', "grid[0].arch"),
+    ("arch on ann", 'task = "hexapod"\ncontroller = "ann"\narch = "5-5"', "grid[0].arch"),
+    ("option", 'task = "charrec"\ncontroller = "dvpld"\noptions = { mutation_rte = 2 }', "grid[0].options"),
+    ("option value", 'task = "charrec"\ncontroller = "dvpld"\noptions = { generations = -3 }', "grid[0].options"),
+    ("reserved", 'task = "charrec"\ncontroller = "dvpld"\noptions = { seed = 3 }', "grid[0].options.seed"),
+    ("key", 'task = "charrec"\ncontroler = "dvpld"', "grid[0].controler"),
+])
+def test_a_bad_entry_fails_before_any_run_naming_it(tmp_path, capsys, entry, text, field):
+    cfg = _write(tmp_path, "bad.toml", f'name = "bad"\n[[grid]]\ntask = "hexapod"\ncontroller = "vpld"\n'
+                                       f'options = {{ generations = 2 }}\n[[grid]]\n{text}\n')
+    # the good first entry is checked too, but the bad second one is named
+    with pytest.raises(VpldError) as e:
+        load_campaign(cfg)
+    assert field.replace("grid[0]", "grid[1]") in str(e.value)
+    out = tmp_path / "out"
+    assert main(["campaign", str(cfg), "--out", str(out)]) == 2
+    assert field.replace("grid[0]", "grid[1]") in capsys.readouterr().err
+    assert not out.exists()  # nothing started
+
+
+def test_duplicate_cells_and_bad_seeds_are_refused(tmp_path):
+    dup = _write(tmp_path, "dup.toml", '[[grid]]\ntask = "hexapod"\ncontroller = "vpld"\narch = ["5-5", "5-5"]\n')
+    with pytest.raises(VpldError, match="duplicate cell"):
+        load_campaign(dup)
+    seeds = _write(tmp_path, "seeds.toml", 'seeds = [1, 1]\n[[grid]]\ntask = "hexapod"\ncontroller = "vpld"\n')
+    with pytest.raises(VpldError, match="seeds"):
+        load_campaign(seeds)
+
+
+SWEEP = """
+name = "sweep"
+seeds = 1
+[[grid]]
+task = "nav2wd"
+controller = "dvpld"
+base_arch = "nav2wd-lf-d"
+layers = [[4, 4], [8, 4, 4]]
+options = { task = "lf", generations = 3, population = 10 }
+sweep = ["layers"]
+"""
+
+
+def test_a_layers_sweep_runs_derived_architectures(tmp_path):
+    from vpld_hw.arch import load, resolve
+
+    c = load_campaign(_write(tmp_path, "sweep.toml", SWEEP))
+    assert [cell.sweep for cell in c.cells] == [{"layers": [4, 4]}, {"layers": [8, 4, 4]}]
+    out = tmp_path / "out"
+    assert main(["campaign", str(tmp_path / "sweep.toml"), "--out", str(out), "--threads-per-run", "1"]) == 0
+    for cell in c.cells:
+        arch = load(out / cell.arch_file)
+        base = resolve("nav2wd-lf-d")
+        assert list(arch.layers) == cell.sweep["layers"] and arch.inputs == base.inputs and arch.table == base.table
+        rec = json.loads((out / "runs" / cell.key / "seed-0.json").read_text())
+        assert rec["results"]["meta"]["arch"] == arch.name and str(out / cell.arch_file) in rec["command"]
+    # a change the architecture loader refuses fails the config up front, naming the entry
+    bad = _write(tmp_path, "bad.toml", SWEEP.replace("[8, 4, 4]", "[8, 0]"))
+    with pytest.raises(VpldError, match=r"grid\[0\].*bad derived architecture"):
+        load_campaign(bad)
+    with pytest.raises(VpldError, match="base_arch"):
+        load_campaign(_write(tmp_path, "nobase.toml", SWEEP.replace('base_arch = "nav2wd-lf-d"\n', "")))
+
+
+# ----------------------------------------------------------------------------- running
+
+
+@pytest.fixture(scope="module")
+def fast_local(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("fast")
+    cfg = _write(tmp, "fast.toml", FAST)
+    out = tmp / "local"
+    assert main(["campaign", str(cfg), "--out", str(out), "--workers", "2", "--threads-per-run", "1"]) == 0
+    return cfg, out
+
+
+def test_every_run_recorded_with_config_code_and_its_command(fast_local):
+    cfg, out = fast_local
+    c = load_campaign(cfg)
+    recs = _records(out)
+    assert len(recs) == c.n_runs == 3
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["config_hash"] == c.hash and meta["code"]["source_hash"]
+    for (key, _), r in recs.items():
+        assert r["cell_key"] == key and r["config_hash"] == c.hash and r["code"] == meta["code"]
+        assert r["versions"]["numba"] and r["starts"] == 1
+        assert r["results"]["runs"][0]["seed"] == r["seed"]
+    assert not (out / ".work").exists()  # nothing left in progress
+    # the recorded command reproduces the run exactly
+    r = recs[(c.cells[0].key, "seed-1.json")]
+    again = out.parent / "again"
+    assert main(shlex.split(r["command"].replace("OUT", str(again)))[1:]) == 0
+    assert _science({"results": json.loads((again / "results.json").read_text())}) == _science(r)
+
+
+def test_same_results_on_a_dask_cluster(fast_local, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg, out = fast_local
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        res = run_campaign(load_campaign(cfg), tmp_path / "dask", scheduler=cl.scheduler_address, workers=2, threads=1)
+    assert res.done == 3 and res.failed == 0
+    local, dask = _records(out), _records(tmp_path / "dask")
+    assert local.keys() == dask.keys()
+    for k in local:
+        assert _science(dask[k]) == _science(local[k]), k
+    assert {r["worker"]["pid"] for r in dask.values()}.isdisjoint({os.getpid()})
+
+
+def test_restart_skips_done_runs_and_refuses_other_configs_or_code(fast_local, tmp_path):
+    cfg, out = fast_local
+    import shutil
+
+    d = tmp_path / "c"
+    shutil.copytree(out, d)
+    before = _records(d)
+    victim = min((d / "runs").glob("*/seed-*.json"))
+    victim.unlink()
+    stamps = {p: p.stat().st_mtime_ns for p in (d / "runs").glob("*/seed-*.json")}
+    res = run_campaign(load_campaign(cfg), d, workers=1, threads=1)
+    assert (res.done, res.skipped) == (1, 2)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # the others were not touched
+    after = _records(d)
+    assert after.keys() == before.keys()
+    assert all(_science(after[k]) == _science(before[k]) for k in before)
+    # another config into the same directory: refused, nothing written
+    other = _write(tmp_path, "other.toml", FAST.replace("seeds = 2", "seeds = 3"))
+    with pytest.raises(VpldError, match="another config"):
+        run_campaign(load_campaign(other), d)
+    # results of other code: refused
+    meta = json.loads((d / "campaign.json").read_text())
+    meta["code"]["source_hash"] = "0" * 16
+    (d / "campaign.json").write_text(json.dumps(meta))
+    with pytest.raises(VpldError, match="another code version"):
+        run_campaign(load_campaign(cfg), d)
+    assert _records(d).keys() == before.keys()
+    (d / "campaign.json").write_text('{"format": "something else"}')
+    assert main(["campaign", str(cfg), "--out", str(d)]) == 2
+
+
+def test_a_run_that_keeps_failing_is_recorded_as_failed(tmp_path):
+    # melanoma with a features file that is not one: the run's own error, retried, then recorded
+    bad = _write(tmp_path, "features.npz", "not an npz")
+    cfg = _write(tmp_path, "f.toml", f'retries = 1\nseeds = 1\n[[grid]]\ntask = "melanoma"\ncontroller = "dvpld"\n'
+                                     f'options = {{ features = "{bad}", generations = 2 }}\n'
+                                     '[[grid]]\ntask = "hexapod"\ncontroller = "vpld"\noptions = { generations = 3 }\n')
+    out = tmp_path / "out"
+    assert main(["campaign", str(cfg), "--out", str(out), "--threads-per-run", "1"]) == 1
+    failed = list((out / "failed").glob("*/seed-0.json"))
+    assert len(failed) == 1 and json.loads(failed[0].read_text())["failures"] == 2
+    assert len(list((out / "runs").glob("*/seed-0.json"))) == 1  # the other cell ran
+
+
+# ----------------------------------------------------------------------------- faults
+
+
+def _reference(tmp: Path, seed: int) -> dict:
+    """The uninterrupted result of LONG's run of ``seed``, from its own command line."""
+    out = tmp / f"ref-{seed}"
+    assert main(["evolve", "nav2wd", "--controller", "ann", "--task", "oa", "--generations", "120",
+                 "--population", "100", "--runs", "1", "--seed", str(seed), "--out", str(out)]) == 0
+    return _science({"results": json.loads((out / "results.json").read_text())})
+
+
+def _start(cfg: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "vpld_hw", "campaign", str(cfg), "--out", str(out), "--workers", "2",
+                             "--threads-per-run", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+
+
+def _wait_for_checkpoint(out: Path, proc: subprocess.Popen, timeout: float = 120.0) -> Path:
+    """The work directory of a run that has written a checkpoint (so it is mid-run)."""
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        for ck in out.glob(".work/*/seed-*/out/checkpoints/seed-*.json"):
+            return ck.parents[2]
+        assert proc.poll() is None, proc.stderr.read().decode()
+        time.sleep(0.02)
+    raise AssertionError("no checkpoint appeared")
+
+
+@pytest.fixture(scope="module")
+def long_refs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("refs")
+    return {s: _reference(tmp, s) for s in (3, 4)}
+
+
+def test_a_killed_worker_loses_only_its_run_which_is_retried(tmp_path, long_refs):
+    cfg = _write(tmp_path, "long.toml", LONG)
+    out = tmp_path / "out"
+    proc = _start(cfg, out)
+    work = _wait_for_checkpoint(out, proc)
+    pid = json.loads((work / "starts.jsonl").read_text().splitlines()[-1])["pid"]
+    os.kill(pid, signal.SIGKILL)
+    assert proc.wait(timeout=300) == 0, proc.stderr.read().decode()
+    recs = _records(out)
+    assert len(recs) == 2 and not (out / "failed").exists()
+    killed = work.name  # seed-S
+    for (_, name), r in recs.items():
+        assert _science(r) == long_refs[r["seed"]]  # identical to the uninterrupted run
+        assert r["starts"] == (2 if name == killed + ".json" else 1)  # the other run was not touched
+
+
+def test_ctrl_c_then_the_same_command_resumes_with_nothing_lost_or_duplicated(tmp_path, long_refs):
+    cfg = _write(tmp_path, "long.toml", LONG)
+    out = tmp_path / "out"
+    proc = _start(cfg, out)
+    _wait_for_checkpoint(out, proc)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground group
+    assert proc.wait(timeout=120) == 130, proc.stderr.read().decode()
+    assert list(out.glob(".work/*/seed-*/out/checkpoints/seed-*.json"))  # the runs' progress is kept
+    proc = _start(cfg, out)
+    assert proc.wait(timeout=300) == 0, proc.stderr.read().decode()
+    recs = _records(out)
+    assert sorted(r["seed"] for r in recs.values()) == [3, 4]
+    for r in recs.values():
+        assert _science(r) == long_refs[r["seed"]]
+
+
+# ----------------------------------------------------------------------------- the shipped smoke campaign
+
+
+def test_the_shipped_smoke_campaign_runs_and_reports(tmp_path):
+    """`vpld-hw campaign smoke` then `vpld-hw report`: every task's table filled from the real runs,
+    the thesis's figures beside, the page's images on disk."""
+    out = tmp_path / "smoke"
+    assert main(["campaign", "smoke", "--out", str(out), "--workers", "2", "--threads-per-run", "1"]) == 0
+    c = load_campaign("smoke")
+    recs = _records(out)
+    assert len(recs) == c.n_runs and not (out / "failed").exists()
+    assert main(["report", str(out)]) == 0
+    rep = json.loads((out / "report" / "report.json").read_text())
+    tasks = {t["task"]: t for t in rep["tables"] if t["kind"] == "task"}
+    assert set(tasks) == {"hexapod", "nav2wd", "charrec", "melanoma"}
+    by_name = {cell.name: cell for cell in c.cells}
+    for t in tasks.values():
+        for row in t["rows"]:
+            cell = by_name[row["cell"]]
+            mine = [r for (key, _), r in recs.items() if key == cell.key]
+            assert row["done"] == len(mine) == len(cell.seeds)
+            best = sorted(r["results"]["runs"][0]["best_fitness"] for r in mine)
+            assert row["best_fitness_median"] == pytest.approx((best[0] + best[-1]) / 2)
+        assert any(v is not None for row in t["rows"] for k, v in row.items() if k.startswith("thesis."))
+    html = (out / "report" / "report.html").read_text()
+    for img in {m for m in __import__("re").findall(r'src="([^"]+\.png)"', html)}:
+        assert (out / "report" / img).stat().st_size > 5000
