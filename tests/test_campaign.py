@@ -335,3 +335,28 @@ def test_the_shipped_smoke_campaign_runs_and_reports(tmp_path):
     html = (out / "report" / "report.html").read_text()
     for img in {m for m in __import__("re").findall(r'src="([^"]+\.png)"', html)}:
         assert (out / "report" / img).stat().st_size > 5000
+
+
+def test_a_killed_dask_worker_is_replaced_and_its_run_rescheduled(tmp_path, long_refs):
+    distributed = pytest.importorskip("distributed")
+    import threading
+
+    c = load_campaign(_write(tmp_path, "long.toml", LONG))
+    out = tmp_path / "out"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        box: dict = {}
+        th = threading.Thread(target=lambda: box.update(res=run_campaign(c, out, scheduler=cl.scheduler_address,
+                                                                         threads=1)))
+        th.start()
+        t0 = time.time()
+        work = None
+        while work is None and time.time() - t0 < 120:
+            work = next((ck.parents[2] for ck in out.glob(".work/*/seed-*/out/checkpoints/seed-*.json")), None)
+            time.sleep(0.02)
+        assert work is not None
+        os.kill(json.loads((work / "starts.jsonl").read_text().splitlines()[-1])["pid"], signal.SIGKILL)
+        th.join(timeout=300)
+    assert box["res"].done == 2 and box["res"].failed == 0
+    for (_, name), r in _records(out).items():
+        assert _science(r) == long_refs[r["seed"]]
+        assert r["starts"] == (2 if name == work.name + ".json" else 1)

@@ -129,6 +129,8 @@ def execute(job: dict) -> dict:
         with contextlib.suppress(ImportError):
             import numba
 
+            # the pool stays at numba's size (NUMBA_NUM_THREADS must not change once launched:
+            # numba re-reads it at every compile); the run uses this many of its threads
             numba.set_num_threads(max(1, min(int(job["threads"]), numba.config.NUMBA_NUM_THREADS)))
         with open(work / "log.txt", "a", encoding="utf-8") as log, \
                 contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
@@ -144,11 +146,6 @@ def execute(job: dict) -> dict:
             "command": "vpld-hw " + shlex.join(argv[:argv.index("--out")] + ["--out", "OUT"] + argv[argv.index("--out") + 2:]),
             "worker": {"host": me["host"], "pid": me["pid"]}, "starts": n_starts,
             "wall_seconds": time.perf_counter() - t0, "finished": _now(), "results": results}
-
-
-def _init_local_worker(threads: int) -> None:
-    # before numba is imported in this worker: its thread pool is sized once
-    os.environ["NUMBA_NUM_THREADS"] = str(max(1, threads))
 
 
 # ----------------------------------------------------------------------------- the campaign directory
@@ -216,8 +213,8 @@ class _LocalSlots:
     """``workers`` one-process pools: a worker that dies breaks only its own pool, so only
     the run it was running is lost (and retried); the other workers keep going."""
 
-    def __init__(self, workers: int, threads: int) -> None:
-        self.workers, self.threads = workers, threads
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
         self.pools: list[Any] = [None] * workers
 
     def _pool(self, i: int):
@@ -225,8 +222,7 @@ class _LocalSlots:
         from concurrent.futures import ProcessPoolExecutor
 
         if self.pools[i] is None:
-            self.pools[i] = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                                initializer=_init_local_worker, initargs=(self.threads,))
+            self.pools[i] = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
         return self.pools[i]
 
     def submit(self, slot: int, job: dict):
@@ -308,7 +304,7 @@ def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: in
     show()
     try:
         if scheduler == "local":
-            _run_local(pending, jobs, workers, threads, finished, failed, state, show)
+            _run_local(pending, jobs, workers, finished, failed, state, show)
         else:
             _run_dask(scheduler, pending, jobs, finished, failed, state, show)
     except KeyboardInterrupt:
@@ -317,11 +313,11 @@ def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: in
                    retried=state["retried"], interrupted=interrupted, seconds=time.perf_counter() - t0)
 
 
-def _run_local(pending, jobs, workers, threads, finished, failed, state, show) -> None:
+def _run_local(pending, jobs, workers, finished, failed, state, show) -> None:
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    slots = _LocalSlots(max(1, workers), threads)
+    slots = _LocalSlots(max(1, workers))
     running: dict[Any, tuple[int, tuple]] = {}
     free = list(range(slots.workers))
     try:
