@@ -114,7 +114,15 @@ def test_plan_directed_coverage_is_complete():
         assert p.inputs.shape == (len(p.configs), 10, arch.inputs)
 
 
-@pytest.mark.parametrize("name", sorted(shipped()))
+# The default run checks a representative set: digital shallow, deep and wide, float small and
+# medium, every task (the models the tasks' own ehw-sim tests build anyway). The other shipped
+# architectures -- most Verilator build time, charrec-f-52-78 alone several minutes -- run with -m slow.
+_COSIM_DEFAULT = {"example-8-5", "hexapod-5-5", "hexapod-8-8-8-8-5", "nav2wd-oa-d", "nav2wd-lf-f",
+                  "melanoma-d-16-9", "melanoma-f-16-3", "charrec-d-52-78"}
+
+
+@pytest.mark.parametrize("name", [n if n in _COSIM_DEFAULT else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(shipped())])
 def test_check_every_architecture_on_every_bus(name):
     """The done-when of the co-simulation issue, short: zero mismatches, full directed coverage.
 
