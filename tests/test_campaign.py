@@ -256,7 +256,7 @@ def _reference(tmp: Path, seed: int) -> dict:
 def _start(cfg: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "vpld_hw", "campaign", str(cfg), "--out", str(out), "--workers", "2",
                              "--threads-per-run", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+                            start_new_session=True, cwd=cfg.parent)  # not the source tree: the installed package
 
 
 def _wait_for_checkpoint(out: Path, proc: subprocess.Popen, timeout: float = 120.0) -> Path:

@@ -43,12 +43,13 @@ from typing import Any
 
 from ..errors import VpldError
 
-__all__ = ["CONFIG_DIR", "TASK_CONTROLLERS", "Campaign", "Cell", "load_campaign", "shipped_campaigns"]
+__all__ = ["CONFIG_DIR", "Campaign", "Cell", "load_campaign", "shipped_campaigns", "task_controllers"]
 
 CONFIG_DIR = Path(__file__).with_name("configs")
 
-# controllers per task: the tasks' own tuples, so a new controller needs no edit here
-def _controllers() -> dict[str, tuple[str, ...]]:
+def task_controllers() -> dict[str, tuple[str, ...]]:
+    """Controllers per task: the tasks' own tuples, so a new controller needs no edit here
+    (imported when a config is checked, not when the CLI starts)."""
     from ..tasks.charrec.controllers import KINDS as charrec
     from ..tasks.melanoma.classifiers import CONTROLLERS as melanoma
     from ..tasks.nav2wd.controllers import CONTROLLERS as nav2wd
@@ -56,7 +57,6 @@ def _controllers() -> dict[str, tuple[str, ...]]:
     return {"hexapod": ("vpld", "ann"), "nav2wd": nav2wd, "charrec": charrec, "melanoma": melanoma}
 
 
-TASK_CONTROLLERS = _controllers()
 _TOP = {"name", "description", "seeds", "first_seed", "retries", "checkpoint_every", "defaults", "grid",
         "expected_wall"}
 _GRID = {"group", "task", "controller", "arch", "options", "sweep", "seeds", "note", "base_arch", "layers",
@@ -223,10 +223,11 @@ def _check_cell(cell: Cell, src: str) -> None:
     from ..cli import build_parser
 
     entry = cell.entry
-    if cell.task not in TASK_CONTROLLERS:
-        raise _err(src, f"{entry}.task", cell.task, " | ".join(TASK_CONTROLLERS), "unknown task")
-    if cell.controller not in TASK_CONTROLLERS[cell.task]:
-        raise _err(src, f"{entry}.controller", cell.controller, " | ".join(TASK_CONTROLLERS[cell.task]),
+    controllers = task_controllers()
+    if cell.task not in controllers:
+        raise _err(src, f"{entry}.task", cell.task, " | ".join(controllers), "unknown task")
+    if cell.controller not in controllers[cell.task]:
+        raise _err(src, f"{entry}.controller", cell.controller, " | ".join(controllers[cell.task]),
                    f"unknown controller for {cell.task}")
     if cell.arch is not None and cell.arch_toml is None:
         if cell.controller == "ann":
