@@ -249,13 +249,13 @@ def render_html(rep: Mapping) -> str:
              "classifier, all runs); CV = sample s.d. / mean. The thesis's figures are in the shaded "
              f"<i>thesis</i> columns beside the project's, {DASH} where the thesis has none.</p>")]
     parts += [f'<p class="warn">WARNING: {_h(w)}</p>' for w in rep["warnings"]]
-    parts.append("<nav><b>Tables</b><ol>" + "".join(f'<li><a href="#{_h(t["id"])}">{_h(t["title"])}</a></li>'
+    parts.append("<nav><b>Tables</b><ol>" + "".join(f'<li><a href="#{_h(_slug(t["id"]))}">{_h(t["title"])}</a></li>'
                                                      for t in rep["tables"]) + "</ol></nav>")
     figs: dict[tuple, list] = {}
     for f in rep.get("figures", []):
         figs.setdefault((f["task"], f["group"]), []).append(f)
     for t in rep["tables"]:
-        parts.append(f'<h2 id="{_h(t["id"])}">{_h(t["title"])}</h2>')
+        parts.append(f'<h2 id="{_h(_slug(t["id"]))}">{_h(t["title"])}</h2>')
         parts.append(_html_table(t))
         if t.get("note"):
             parts.append(f'<p class="note">{_h(t["note"])}</p>')
