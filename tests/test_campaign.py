@@ -76,7 +76,7 @@ options = { task = "oa", generations = 120, population = 100 }
 
 def test_shipped_configs_load_and_name_their_cells():
     ship = shipped_campaigns()
-    assert {"smoke", "chapter4", "chapter5", "chapter6-hexapod", "chapter6-2wd"} <= set(ship)
+    assert {"smoke", "chapter4", "chapter5", "chapter6-hexapod", "chapter6-2wd", "chapter6-charrec"} <= set(ship)
     for name in ship:
         c = load_campaign(name)
         assert c.cells and c.n_runs == sum(len(cell.seeds) for cell in c.cells)
@@ -152,6 +152,11 @@ def test_a_layers_sweep_runs_derived_architectures(tmp_path):
         load_campaign(bad)
     with pytest.raises(VpldError, match="base_arch"):
         load_campaign(_write(tmp_path, "nobase.toml", SWEEP.replace('base_arch = "nav2wd-lf-d"\n', "")))
+    # a valid architecture the task cannot use (characters need 78 outputs): refused up front too
+    misfit = SWEEP.replace('"nav2wd"', '"charrec"').replace("nav2wd-lf-d", "charrec-d-52-78") \
+        .replace("[[4, 4], [8, 4, 4]]", "[[52, 26]]").replace('task = "lf", ', "")
+    with pytest.raises(VpldError, match=r"grid\[0\]\.arch.*does not suit the task.*78 outputs"):
+        load_campaign(_write(tmp_path, "misfit.toml", misfit))
 
 
 # ----------------------------------------------------------------------------- running
@@ -229,8 +234,8 @@ def test_restart_skips_done_runs_and_refuses_other_configs_or_code(fast_local, t
     assert main(["campaign", str(cfg), "--out", str(d)]) == 2
 
 
-def test_a_run_that_keeps_failing_is_recorded_as_failed(tmp_path):
-    # melanoma with a features file that is not one: the run's own error, retried, then recorded
+def test_a_run_whose_command_refuses_its_input_is_recorded_as_failed(tmp_path):
+    # melanoma with a features file that is not one: found only by the run itself
     bad = _write(tmp_path, "features.npz", "not an npz")
     cfg = _write(tmp_path, "f.toml", f'retries = 1\nseeds = 1\n[[grid]]\ntask = "melanoma"\ncontroller = "dvpld"\n'
                                      f'options = {{ features = "{bad}", generations = 2 }}\n'
@@ -238,7 +243,9 @@ def test_a_run_that_keeps_failing_is_recorded_as_failed(tmp_path):
     out = tmp_path / "out"
     assert main(["campaign", str(cfg), "--out", str(out), "--threads-per-run", "1"]) == 1
     failed = list((out / "failed").glob("*/seed-0.json"))
-    assert len(failed) == 1 and json.loads(failed[0].read_text())["failures"] == 2
+    # the command refused its input (exit 2): recorded at once, not retried (it would refuse again)
+    assert len(failed) == 1 and json.loads(failed[0].read_text())["failures"] == 1
+    assert "exited 2" in json.loads(failed[0].read_text())["error"]
     assert len(list((out / "runs").glob("*/seed-0.json"))) == 1  # the other cell ran
 
 

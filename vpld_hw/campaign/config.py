@@ -215,6 +215,36 @@ def derive_arch(base: str, changes: dict, src: str, entry: str) -> tuple[str, st
     return name, text
 
 
+def _fits_task(cell: Cell, arch: str, src: str) -> None:
+    """The task's own check that ``arch`` suits it (inputs, outputs, data type), as its run would make."""
+    o, cfg_path = cell.options, cell.options.get("config")
+    try:
+        if cell.task == "hexapod":
+            from ..tasks.hexapod.config import load_config
+            from ..tasks.hexapod.controllers import resolve_arch
+
+            load_config(cfg_path)
+            resolve_arch(arch)
+        elif cell.task == "nav2wd":
+            from ..tasks.nav2wd.config import load_config
+            from ..tasks.nav2wd.controllers import make_controller
+
+            make_controller(str(o.get("task", "oa")), cell.controller, load_config(cfg_path), arch)
+        elif cell.task == "charrec":
+            from ..tasks.charrec.config import load_config
+            from ..tasks.charrec.controllers import arch_for
+
+            arch_for(cell.controller, load_config(cfg_path), arch)
+        elif cell.task == "melanoma":
+            from ..tasks.melanoma.classifiers import make_classifier
+            from ..tasks.melanoma.config import load_config
+
+            make_classifier(cell.controller, load_config(cfg_path), arch)
+    except VpldError as e:
+        raise _err(src, f"{cell.entry}.arch", cell.arch, f"an architecture the {cell.task} {cell.controller} "
+                   "controller takes", f"architecture does not suit the task ({e})") from None
+
+
 def _check_cell(cell: Cell, src: str) -> None:
     """Parse the cell's command with the real CLI parser and resolve its architecture."""
     import contextlib
@@ -229,6 +259,13 @@ def _check_cell(cell: Cell, src: str) -> None:
     if cell.controller not in controllers[cell.task]:
         raise _err(src, f"{entry}.controller", cell.controller, " | ".join(controllers[cell.task]),
                    f"unknown controller for {cell.task}")
+    if cell.arch_toml is not None:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            f = Path(tmp) / f"{cell.arch}.toml"
+            f.write_text(cell.arch_toml, encoding="utf-8")
+            _fits_task(cell, str(f), src)
     if cell.arch is not None and cell.arch_toml is None:
         if cell.controller == "ann":
             raise _err(src, f"{entry}.arch", cell.arch, "no arch for the ANN (its layers are options)")
@@ -241,6 +278,7 @@ def _check_cell(cell: Cell, src: str) -> None:
         except VpldError as e:
             raise _err(src, f"{entry}.arch", cell.arch, "a shipped architecture or a .toml file",
                        f"unknown architecture ({e})") from None
+        _fits_task(cell, cell.arch, src)
     argv = cell.argv() + ["--runs", "1", "--seed", "0", "--out", "campaign-check"]
     buf = io.StringIO()
     try:

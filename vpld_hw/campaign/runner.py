@@ -98,6 +98,10 @@ def versions() -> dict:
 # ----------------------------------------------------------------------------- one run (in a worker)
 
 
+class RunRefused(RuntimeError):
+    """The run's command refused its input (exit 2): trying it again would give the same."""
+
+
 def _work_dir(root: str | Path, key: str, seed: int) -> Path:
     return Path(root) / ".work" / key / f"seed-{seed}"
 
@@ -137,7 +141,8 @@ def execute(job: dict) -> dict:
             rc = cli_main(argv)
         if rc != 0 or not done.exists():
             tail = (work / "log.txt").read_text(encoding="utf-8", errors="replace").strip().splitlines()[-5:]
-            raise RuntimeError(f"`vpld-hw {' '.join(argv)}` exited {rc}: " + " | ".join(tail))
+            msg = f"`vpld-hw {' '.join(argv)}` exited {rc}: " + " | ".join(tail)
+            raise RunRefused(msg) if rc == 2 else RuntimeError(msg)
     results = json.loads(done.read_text(encoding="utf-8"))
     if [r.get("seed") for r in results.get("runs", [])] != [seed]:
         raise RuntimeError(f"{done}: not the result of seed {seed}")
@@ -287,7 +292,7 @@ def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: in
     def failed(k: tuple, err: BaseException) -> bool:
         """Count a failure; True if the run is to be tried again."""
         failures[k] = failures.get(k, 0) + 1
-        if failures[k] <= c.retries:
+        if failures[k] <= c.retries and not isinstance(err, RunRefused):
             state["retried"] += 1
             return True
         write_atomic(_record_path(root, "failed", *k), json.dumps(
