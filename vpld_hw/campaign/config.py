@@ -245,6 +245,14 @@ def _fits_task(cell: Cell, arch: str, src: str) -> None:
                    "controller takes", f"architecture does not suit the task ({e})") from None
 
 
+def _arch_axis(key: str, v: Any) -> list:
+    """The values of an architecture axis: ``layers`` is a list itself, so one value is [16, 4]
+    and an axis [[4, 4], [16, 4]]."""
+    if key == "layers":
+        return v if isinstance(v, list) and v and isinstance(v[0], list) else [v]
+    return _axis(v)
+
+
 def _check_cell(cell: Cell, src: str) -> None:
     """Parse the cell's command with the real CLI parser and resolve its architecture."""
     import contextlib
@@ -341,8 +349,7 @@ def load_campaign(ref: str | Path) -> Campaign:
         sweep = _axis(g.get("sweep", []))
         axes = {"task": _axis(g["task"]), "controller": _axis(g["controller"]), "arch": _axis(g.get("arch"))}
         axes.update({f"options.{k}": _axis(v) for k, v in sorted(opts.items())})
-        derived = {k: (g[k] if k == "layers" and isinstance(g[k], list) and g[k] and isinstance(g[k][0], list)
-                       else _axis(g[k]) if k != "layers" else [g[k]]) for k in _ARCH_AXES if k in g}
+        derived = {k: _arch_axis(k, g[k]) for k in _ARCH_AXES if k in g}
         if derived and "base_arch" not in g:
             raise _err(src, entry, sorted(derived), "base_arch, the architecture the sweep changes")
         if "base_arch" in g and "arch" in g:

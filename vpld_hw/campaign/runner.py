@@ -365,6 +365,7 @@ def _run_dask(address, pending, jobs, finished, failed, state, show) -> None:
     except OSError as e:
         raise VpldError(f"no Dask scheduler there ({e})", field="--scheduler", value=address,
                         expected="tcp://host:port of a running dask scheduler") from None
+    futs: dict = {}
     try:
         # the scheduler itself reschedules a run whose worker died (allowed-failures); a run
         # that still fails comes back here as an error and is counted like a local one
@@ -385,7 +386,7 @@ def _run_dask(address, pending, jobs, finished, failed, state, show) -> None:
             state["running"] = len(futs)
             show()
     except BaseException:
-        for f in list(locals().get("futs", {})):
+        for f in list(futs):
             with contextlib.suppress(Exception):
                 f.cancel()
         raise
