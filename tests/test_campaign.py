@@ -152,11 +152,14 @@ def test_a_layers_sweep_runs_derived_architectures(tmp_path):
         load_campaign(bad)
     with pytest.raises(VpldError, match="base_arch"):
         load_campaign(_write(tmp_path, "nobase.toml", SWEEP.replace('base_arch = "nav2wd-lf-d"\n', "")))
-    # a valid architecture the task cannot use (characters need 78 outputs): refused up front too
-    misfit = SWEEP.replace('"nav2wd"', '"charrec"').replace("nav2wd-lf-d", "charrec-d-52-78") \
-        .replace("[[4, 4], [8, 4, 4]]", "[[52, 26]]").replace('task = "lf", ', "")
-    with pytest.raises(VpldError, match=r"grid\[0\]\.arch.*does not suit the task.*78 outputs"):
-        load_campaign(_write(tmp_path, "misfit.toml", misfit))
+    # a valid architecture the task cannot use (characters: a multiple of 26 outputs): refused up front
+    # too, by the task's own rule with the cell's options applied (52-26 is fine: one output a letter)
+    chars = SWEEP.replace('"nav2wd"', '"charrec"').replace("nav2wd-lf-d", "charrec-d-52-78") \
+        .replace(", population = 10", "").replace('task = "lf", ', "")
+    ok = load_campaign(_write(tmp_path, "chars.toml", chars.replace("[[4, 4], [8, 4, 4]]", "[[52, 26]]")))
+    assert [c.sweep["layers"] for c in ok.cells] == [[52, 26]]
+    with pytest.raises(VpldError, match=r"grid\[0\]\.arch.*does not suit the task.*multiple of 26"):
+        load_campaign(_write(tmp_path, "misfit.toml", chars.replace("[[4, 4], [8, 4, 4]]", "[[52, 25]]")))
 
 
 # ----------------------------------------------------------------------------- running

@@ -353,3 +353,49 @@ def test_second_report_reuses_the_measured_unit_costs(campaign, tmp_path):
     assert second["work"] == first["work"]
     walks = json.loads((out / "pybullet.json").read_text())["walks"]
     assert sorted(k.split("/")[0] for k in walks) == ["hex105", "hex55"]
+
+
+# ----------------------------------------------------------------------------- chapter-6 / appendix-A rows
+
+
+def _cells_of(name: str) -> list[dict]:
+    from vpld_hw.campaign.config import load_campaign
+
+    return [c.to_json() for c in load_campaign(name).cells]
+
+
+def test_chapter6_rows_land_on_their_cells_only():
+    from vpld_hw.campaign.report import chapter6_row, thesis_figures
+
+    cells = {c["name"]: c for c in _cells_of("chapter6-charrec")}
+    d26a = next(c for n, c in cells.items() if "layers_52-26.fe_table_logic21" in n)
+    fig = thesis_figures(d26a, {})
+    assert "6-23" in fig["source"] and (fig["figures"]["generations_mean"], fig["figures"]["seconds_cv"]) == (4045.78, 0.68)
+    tanh26 = next(c for c in cells.values() if c["options"] == {"ann_outputs": 26, "activation": "tanh"})
+    assert thesis_figures(tanh26, {})["figures"]["generations_median"] == 372.5
+    maxd = next(c for n, c in cells.items() if "arith21-clamp2" in n and c["options"].get("group") == "max")
+    assert thesis_figures(maxd, {})["figures"]["seconds_mean"] == 139.75
+    # a variant the row does not describe gets no row: another option, another table, other layers
+    assert chapter6_row({**d26a, "options": {"group": "max"}}, {}) is None
+    assert chapter6_row({**tanh26, "options": {**tanh26["options"], "hidden": "20"}}, {}) is None
+    assert chapter6_row({**d26a, "arch_toml": d26a["arch_toml"].replace("logic21", "logic32")}, {}) is None
+    assert chapter6_row({**d26a, "arch_toml": d26a["arch_toml"].replace("[52, 26]", "[52, 52]")}, {}) is None
+    # chapter 5's own cells keep chapter 5's figures
+    ch5 = {c["controller"]: c for c in _cells_of("chapter5") if c["task"] == "charrec"}
+    assert chapter6_row(ch5["dvpld"], {"arch": "charrec-d-52-78"}) is None
+    assert thesis_figures(ch5["dvpld"], {"arch": "charrec-d-52-78"})["figures"]["generations_mean"] == 930
+
+
+def test_every_thesis_row_is_a_cell_of_a_shipped_config():
+    """Each chapter-6 / appendix-A row the report knows is measured by exactly one shipped cell."""
+    import tomllib
+
+    from vpld_hw.campaign.config import shipped_campaigns
+    from vpld_hw.campaign.report import _row_matches
+
+    rows = tomllib.loads((Path(vpld_hw.__file__).parent / "campaign" / "thesis_ch6.toml").read_text())["rows"]
+    cells = [c for name in shipped_campaigns() for c in _cells_of(name)]
+    for row in rows:
+        assert all(len(row[m]) == 3 for m in row if m not in ("table", "match"))
+        hits = [c["name"] for c in cells if _row_matches(row["match"], c, {})]
+        assert len(hits) == 1, (row["table"], row["match"], hits)

@@ -454,3 +454,90 @@ def test_letter_value_shortcut_equals_the_softmax_terms():
                 second = int(np.argsort(z)[-2])
                 exp_row(z, e)
                 assert _letter_value(z, second, True, e, x) == terms(e, second, x, True)[0]
+
+
+# ------------------------------------------------------------------ chapter 6.3 / appendix A.3 variants
+
+
+def _derived(tmp_path, base: str, **changes) -> str:
+    """A derived architecture file, made the way a campaign's sweep makes it."""
+    from vpld_hw.campaign.config import derive_arch
+
+    name, text = derive_arch(base, changes, "test", "grid[0]")
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize("variant", ["d-52-26", "f-52-26-lutd", "f-52-78-max-lutd", "ann-26-tanh", "ann-78-mean-tanh"])
+def test_variants_fused_path_equals_evaluator_path(variant, tmp_path):
+    from vpld_hw.arch import resolve
+
+    arch, cfg = None, CFG
+    if variant == "d-52-26":
+        kind, arch, cfg = "dvpld", resolve(_derived(tmp_path, "charrec-d-52-78", layers=[52, 26])), CFG.with_(group_size=1)
+    elif variant.startswith("f-"):
+        kind = "fvpld"
+        layers = [52, 26] if "26" in variant else [52, 78]
+        arch = resolve(_derived(tmp_path, "charrec-f-52-78", layers=layers, fe_table="arith21-clamp2"))
+        cfg = CFG.with_(group_size=1 if "26" in variant else 3,
+                        groups={**CFG.groups, "fvpld": "max" if "max" in variant else "mean"})
+    else:
+        kind = "ann"
+        cfg = CFG.with_(ann_activation="tanh", group_size=1 if "26" in variant else 3,
+                        groups={**CFG.groups, "ann": "mean" if "mean" in variant else "max"})
+    ctl = make_controller(kind, cfg, arch=arch)
+    assert ctl.cfg.group_size * 26 == (ctl.arch.outputs if arch is not None else ctl.net.layers[-1])
+    g = ctl.spec.random(30, np.random.default_rng(5))
+    fused, slow = fitness_fn(ctl, X, LABELS), evaluator_fitness(ctl, X, LABELS)
+    np.testing.assert_array_equal(fused(g), slow(g))
+    if kind == "ann":
+        assert ctl.net.activations == ("tanh", "relu")
+        np.testing.assert_allclose(baseline_fitness_fn(ctl, X, LABELS)(g), slow(g), atol=1e-9)
+    else:
+        np.testing.assert_array_equal(baseline_fitness_fn(ctl, X, LABELS)(g), slow(g))
+
+
+def test_cli_variants_run_and_record_their_setup(cli, tmp_path):
+    a26 = _derived(tmp_path, "charrec-f-52-78", layers=[52, 26], fe_table="arith21-clamp2")
+    out = tmp_path / "f26"
+    code, _, err = cli("evolve", "charrec", "--controller", "fvpld", "--arch", a26, "--generations", "5",
+                       "--noise-trials", "2", "--out", out)
+    assert code == 0, err
+    meta = json.loads((out / "results.json").read_text())["meta"]
+    assert meta["group_size"] == 1 and meta["arch"].endswith("layers_52-26.fe_table_arith21-clamp2")
+    out = tmp_path / "ann"
+    code, _, err = cli("evolve", "charrec", "--controller", "ann", "--hidden", "20", "--activation", "tanh",
+                       "--ann-outputs", "26", "--group", "mean", "--generations", "5", "--noise-trials", "2",
+                       "--out", out)
+    assert code == 0, err
+    meta = json.loads((out / "results.json").read_text())["meta"]
+    assert (meta["ann"], meta["activation"], meta["group"], meta["group_size"]) == ("35-20-26", "tanh", "mean", 1)
+    # its genome validates with the same options, and not with the default ANN's
+    val = tmp_path / "val"
+    common = ("--controller", "ann", "--genome", str(out / "best_genome.json"), "--noise-trials", "2")
+    assert cli("validate", "charrec", *common, "--hidden", "20", "--activation", "tanh", "--ann-outputs", "26",
+               "--out", val)[0] == 0
+    code, _, err = cli("validate", "charrec", *common, "--out", tmp_path / "val2")
+    assert code == 2 and "spec" in err and not (tmp_path / "val2").exists()
+
+
+@pytest.mark.parametrize("args, field", [
+    (("--controller", "dvpld", "--hidden", "8"), "--hidden"),
+    (("--controller", "fvpld", "--activation", "tanh"), "--activation"),
+    (("--controller", "ann", "--ann-outputs", "27"), "--ann-outputs"),
+    (("--controller", "ann", "--activation", "swish"), "--activation"),
+    (("--controller", "ann", "--hidden", "0"), "--hidden"),
+    (("--controller", "dvpld", "--group", "median"), "--group"),
+])
+def test_cli_bad_variant_options_exit_2(cli, tmp_path, args, field):
+    out = tmp_path / "o"
+    code, _, err = cli("evolve", "charrec", *args, "--generations", "2", "--out", out)
+    assert code == 2 and field in err and not out.exists()
+
+
+def test_cli_arch_outputs_must_be_a_multiple_of_26(cli, tmp_path):
+    bad = _derived(tmp_path, "charrec-d-52-78", layers=[52, 25])
+    out = tmp_path / "o"
+    code, _, err = cli("evolve", "charrec", "--controller", "dvpld", "--arch", bad, "--generations", "2", "--out", out)
+    assert code == 2 and "--arch" in err and "multiple of 26" in err and not out.exists()

@@ -57,9 +57,46 @@ def _hardware_costs(ev) -> dict | None:
 
 
 def _config(args):
-    from .tasks.charrec.config import load_config
+    """The task config with the command line's variants (chapter 6.3 / appendix A.3) applied.
 
-    return load_config(args.config)
+    The group size follows the classifier's outputs: an ``--arch`` with 26 outputs (52-26) or
+    ``--ann-outputs 26`` gives one output per letter, 78 gives groups of three.
+    """
+    from .arch import resolve
+    from .tasks.charrec.config import GROUPINGS, load_config
+    from .tasks.charrec.font import LETTERS
+
+    cfg = load_config(args.config)
+    kind = args.controller
+    if kind != "ann":
+        for opt in ("hidden", "activation", "ann_outputs"):
+            if getattr(args, opt) is not None:
+                raise VpldError(field="--" + opt.replace("_", "-"), value=getattr(args, opt),
+                                expected="no ANN option with --controller " + str(kind))
+    changes: dict = {}
+    if args.group is not None:
+        if args.group not in GROUPINGS:
+            raise VpldError(field="--group", value=args.group, expected=" | ".join(GROUPINGS))
+        changes["groups"] = {**cfg.groups, kind: args.group}
+    outputs = None
+    if kind == "ann":
+        if args.hidden is not None:
+            changes["ann_hidden"] = args.hidden
+        if args.activation is not None:
+            from .ann import ACTIVATIONS
+
+            if args.activation not in ACTIVATIONS:
+                raise VpldError(field="--activation", value=args.activation, expected=" | ".join(ACTIVATIONS))
+            changes["ann_activation"] = args.activation
+        outputs, field = args.ann_outputs, "--ann-outputs"
+    elif args.arch is not None and kind in ("dvpld", "fvpld"):
+        outputs, field = resolve(args.arch).outputs, "--arch"
+    if outputs is not None:
+        if outputs % len(LETTERS):
+            raise VpldError(field=field, value=outputs if field != "--arch" else f"{args.arch} ({outputs} outputs)",
+                            expected=f"a multiple of {len(LETTERS)} outputs (26: one per letter, 78: groups of three)")
+        changes["group_size"] = outputs // len(LETTERS)
+    return cfg.with_(**changes) if changes else cfg
 
 
 # ----------------------------------------------------------------------------- evolve
@@ -209,6 +246,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def add_commands(groups: dict, arch_help: str) -> None:
     from .backends import BACKENDS, BUSES
     from .cli import _seed, positive
+    from .cli_evolve import _hidden
 
     def common(p):
         p.add_argument("--controller", required=True, metavar="{dvpld,fvpld,ann}",
@@ -220,6 +258,16 @@ def add_commands(groups: dict, arch_help: str) -> None:
         p.add_argument("--noise-trials", type=positive("--noise-trials"), default=None,
                        help="noisy copies of each letter per flipped-pixel count (default from the task config: 100)")
         p.add_argument("--config", default=None, help="task config TOML (default: the shipped tasks/charrec/task.toml)")
+        p.add_argument("--group", default=None, metavar="{mean,max}",
+                       help="how each letter's outputs are combined (default from the task config: mean for "
+                            "the VPLDs, max for the ANN; chapter 6.3 / appendix A.3 try both)")
+        p.add_argument("--hidden", type=_hidden, default=None,
+                       help="ANN hidden layer sizes, e.g. 52 (the thesis's 35-52-78) or 52-26")
+        p.add_argument("--activation", default=None, metavar="{relu,tanh,...}",
+                       help="ANN hidden-layer activation (default relu; appendix A.3 also tries tanh); "
+                            "the output layer keeps the config's (relu)")
+        p.add_argument("--ann-outputs", type=positive("--ann-outputs"), default=None,
+                       help="ANN output neurons: 78 (default, groups of three) or 26 (one per letter)")
 
     e = groups["evolve"].add_parser("charrec", help="7x5 character recognition A-Z (thesis 5.1)")
     common(e)

@@ -55,7 +55,7 @@ def baseline_fitness_fn(ctl, x: np.ndarray, labels: np.ndarray):
     labels = [int(v) for v in labels]
     if ctl.kind == "ann":
         names = ctl.net.block_names
-        act = ctl.cfg.ann_activation
+        acts = ctl.net.activations
         xs = [np.asarray(row, dtype=np.float64) for row in x]
 
         def f_ann(genomes: dict) -> np.ndarray:
@@ -66,7 +66,7 @@ def baseline_fitness_fn(ctl, x: np.ndarray, labels: np.ndarray):
                 total = 0.0
                 for xi, lab in zip(xs, labels):
                     a = xi
-                    for w in layers:
+                    for w, act in zip(layers, acts):
                         a = w[:, :-1] @ a + w[:, -1]
                         if act == "relu":
                             a = np.maximum(a, 0.0)

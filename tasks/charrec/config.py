@@ -28,7 +28,8 @@ class CharrecConfig:
     dvpld_arch: str
     fvpld_arch: str
     ann_hidden: tuple[int, ...]
-    ann_activation: str
+    ann_activation: str  # hidden layers
+    ann_output_activation: str
     group_size: int
     groups: dict  # controller kind -> "mean" | "max"
     perfect: float
@@ -74,6 +75,7 @@ def load_config(path: str | Path | None = None) -> CharrecConfig:
         fvpld_arch=_get(c, "fvpld_arch", str, src, "controllers."),
         ann_hidden=tuple(hidden),
         ann_activation=_get(c, "ann_activation", str, src, "controllers."),
+        ann_output_activation=_get(c, "ann_output_activation", str, src, "controllers."),
         group_size=_get(c, "group_size", int, src, "controllers."),
         groups=groups,
         perfect=float(_get(sec["fitness"], "perfect", (int, float), src, "fitness.")),

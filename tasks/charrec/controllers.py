@@ -82,11 +82,12 @@ class VPLDController:
     def meta(self) -> dict:
         return {"controller": self.kind, "arch": self.arch.name, "arch_hash": self.arch.hash,
                 "cbs_bits": self.arch.cbs_bits, "search_space_log10": self.spec.search_space_log10,
-                "backend": self.backend, "group": self.how}
+                "backend": self.backend, "group": self.how, "group_size": self.cfg.group_size}
 
 
 class ANNController:
-    """ANN 35-52-78 (section 5.1.3), ReLU hidden and output layers, maximum of each three outputs."""
+    """ANN 35-52-78 (section 5.1.3), ReLU hidden and output layers, maximum of each three outputs
+    (or the appendix-A.3 variants: other hidden layers / activation / outputs / grouping, from the config)."""
 
     kind = "ann"
     backend = "soft"
@@ -94,7 +95,8 @@ class ANNController:
     def __init__(self, cfg: CharrecConfig) -> None:
         self.cfg = cfg
         self.how = cfg.groups["ann"]
-        self.net = ANN(PIXELS, (*cfg.ann_hidden, len(LETTERS) * cfg.group_size), cfg.ann_activation, name="charrec.ann")
+        acts = (cfg.ann_activation,) * len(cfg.ann_hidden) + (cfg.ann_output_activation,)
+        self.net = ANN(PIXELS, (*cfg.ann_hidden, len(LETTERS) * cfg.group_size), acts, name="charrec.ann")
         self.spec = self.net.spec(crossover="fab-two-part")
 
     @property
@@ -109,6 +111,7 @@ class ANNController:
 
     def meta(self) -> dict:
         return {"controller": "ann", "ann": str(self.net), "activation": self.cfg.ann_activation,
+                "output_activation": self.cfg.ann_output_activation, "group_size": self.cfg.group_size,
                 "search_space_log10": self.spec.search_space_log10, "backend": "soft", "group": self.how}
 
 

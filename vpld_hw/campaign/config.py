@@ -215,8 +215,9 @@ def derive_arch(base: str, changes: dict, src: str, entry: str) -> tuple[str, st
     return name, text
 
 
-def _fits_task(cell: Cell, arch: str, src: str) -> None:
-    """The task's own check that ``arch`` suits it (inputs, outputs, data type), as its run would make."""
+def _fits_task(cell: Cell, arch: str, src: str, args: Any) -> None:
+    """The task's own check that ``arch`` suits it (inputs, outputs, data type), as its run would make
+    (``args``: the cell's command line parsed by the real CLI parser, for the options that change it)."""
     o, cfg_path = cell.options, cell.options.get("config")
     try:
         if cell.task == "hexapod":
@@ -231,10 +232,11 @@ def _fits_task(cell: Cell, arch: str, src: str) -> None:
 
             make_controller(str(o.get("task", "oa")), cell.controller, load_config(cfg_path), arch)
         elif cell.task == "charrec":
-            from ..tasks.charrec.config import load_config
+            from ..cli_charrec import _config
             from ..tasks.charrec.controllers import arch_for
 
-            arch_for(cell.controller, load_config(cfg_path), arch)
+            args.arch = arch
+            arch_for(cell.controller, _config(args), arch)  # the group size follows the outputs
         elif cell.task == "melanoma":
             from ..tasks.melanoma.classifiers import make_classifier
             from ..tasks.melanoma.config import load_config
@@ -267,13 +269,22 @@ def _check_cell(cell: Cell, src: str) -> None:
     if cell.controller not in controllers[cell.task]:
         raise _err(src, f"{entry}.controller", cell.controller, " | ".join(controllers[cell.task]),
                    f"unknown controller for {cell.task}")
+    argv = cell.argv() + ["--runs", "1", "--seed", "0", "--out", "campaign-check"]
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(buf), contextlib.redirect_stdout(io.StringIO()):
+            args = build_parser().parse_args(argv)
+    except SystemExit:
+        msg = buf.getvalue().strip().splitlines()
+        raise _err(src, f"{entry}.options", " ".join(cell.argv()), f"options of `vpld-hw evolve {cell.task}`",
+                   msg[-1] if msg else "rejected by the CLI") from None
     if cell.arch_toml is not None:
         import tempfile
 
         with tempfile.TemporaryDirectory() as tmp:
             f = Path(tmp) / f"{cell.arch}.toml"
             f.write_text(cell.arch_toml, encoding="utf-8")
-            _fits_task(cell, str(f), src)
+            _fits_task(cell, str(f), src, args)
     if cell.arch is not None and cell.arch_toml is None:
         if cell.controller == "ann":
             raise _err(src, f"{entry}.arch", cell.arch, "no arch for the ANN (its layers are options)")
@@ -286,16 +297,7 @@ def _check_cell(cell: Cell, src: str) -> None:
         except VpldError as e:
             raise _err(src, f"{entry}.arch", cell.arch, "a shipped architecture or a .toml file",
                        f"unknown architecture ({e})") from None
-        _fits_task(cell, cell.arch, src)
-    argv = cell.argv() + ["--runs", "1", "--seed", "0", "--out", "campaign-check"]
-    buf = io.StringIO()
-    try:
-        with contextlib.redirect_stderr(buf), contextlib.redirect_stdout(io.StringIO()):
-            build_parser().parse_args(argv)
-    except SystemExit:
-        msg = buf.getvalue().strip().splitlines()
-        raise _err(src, f"{entry}.options", " ".join(cell.argv()), f"options of `vpld-hw evolve {cell.task}`",
-                   msg[-1] if msg else "rejected by the CLI") from None
+        _fits_task(cell, cell.arch, src, args)
 
 
 def _read(path: Path) -> dict:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Mapping, Sequence
+from functools import cache
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -305,17 +306,72 @@ def _default_setup(cell: Mapping) -> bool:
     return all(k in _NEUTRAL_OPTIONS for k in (cell.get("options") or {}))
 
 
+@cache
 def _chapter6() -> dict:
-    """Tables 6-4 to 6-7's medians and CVs (the means live in timing.calibrate.THESIS)."""
+    """Tables 6-4 to 6-7's medians and CVs (the means live in timing.calibrate.THESIS) and the
+    other chapter-6 / appendix-A rows."""
     import tomllib
 
     return tomllib.loads(Path(__file__).with_name("thesis_ch6.toml").read_text(encoding="utf-8"))
+
+
+def _cell_arch(cell: Mapping, meta: Mapping):
+    """The architecture a cell's runs used (derived, named or the task's default), or None (ANN)."""
+    import tempfile
+
+    from ..arch import resolve
+
+    try:
+        if cell.get("arch_toml"):
+            with tempfile.TemporaryDirectory() as tmp:
+                f = Path(tmp) / "arch.toml"
+                f.write_text(cell["arch_toml"], encoding="utf-8")
+                return resolve(f)
+        name = cell.get("arch") or meta.get("arch")
+        return resolve(name) if name else None
+    except VpldError:
+        return None
+
+
+def _row_matches(match: Mapping, cell: Mapping, meta: Mapping) -> bool:
+    if match.get("task") != cell["task"] or match.get("controller", cell["controller"]) != cell["controller"]:
+        return False
+    want = {k: str(v) for k, v in (match.get("options") or {}).items()}
+    have = {k: str(v) for k, v in (cell.get("options") or {}).items()}
+    if any(have.get(k) != v for k, v in want.items()):
+        return False
+    if any(k not in want for k in have if k not in _NEUTRAL_OPTIONS):
+        return False  # the cell changes something the row does not describe
+    if "layers" in match or "fe_table" in match:
+        a = _cell_arch(cell, meta)
+        if a is None or ("layers" in match and list(a.layers) != list(match["layers"])):
+            return False
+        if "fe_table" in match and a.table.name != match["fe_table"]:
+            return False
+    return True
+
+
+def chapter6_row(cell: Mapping, meta: Mapping) -> dict | None:
+    """The thesis_ch6.toml [[rows]] entry (a chapter-6 / appendix-A table row) describing this cell."""
+    for row in _chapter6().get("rows", []):
+        if _row_matches(row["match"], cell, meta):
+            return row
+    return None
+
+
+_ROW_MEASURES = ("generations", "seconds", "evolve_arena_fitness", "train_accuracy_percent", "test_accuracy_percent")
 
 
 def thesis_figures(cell: Mapping, meta: Mapping) -> dict:
     """The thesis's figures for this cell (None where it has none) and where they come from."""
     t: dict[str, Any] = {}
     src = ""
+    row = chapter6_row(cell, meta)
+    if row is not None:
+        for what in _ROW_MEASURES:
+            if what in row:
+                t.update(dict(zip((f"{what}_mean", f"{what}_median", f"{what}_cv"), row[what], strict=True)))
+        return {"figures": t, "source": f"thesis table {row['table']} (campaign/thesis_ch6.toml), seconds on the PC"}
     exp, task = _experiment(cell, meta), cell["task"]
     arch = str(meta.get("arch") or cell.get("arch") or "")
     if task == "hexapod":
