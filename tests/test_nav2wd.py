@@ -6,6 +6,7 @@ import dataclasses
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -248,6 +249,12 @@ def test_genome_specs_per_unit(task, n_d, n_f):
     assert a.spec.names == ("left.L1", "left.L2", "right.L1", "right.L2")
     assert a.spec["left.L1"].shape == (16, n_f + 1) and a.spec["right.L2"].shape == (1, 17)
     assert all(b.crossover == "fab-two-part" for b in a.spec)
+    # appendix A.2's multi-layer nets: one block per layer and unit, tanh on every layer
+    deep = make_controller(task, "ann", CFG, hidden=(16, 8))
+    assert deep.spec.names == tuple(f"{u}.L{i}" for u in ("left", "right") for i in (1, 2, 3))
+    assert [deep.spec[f"right.L{i}"].shape for i in (1, 2, 3)] == [(16, n_f + 1), (8, 17), (1, 9)]
+    assert deep.name == f"{task} ann (ann {n_f}-16-8-1)" and deep.meta()["hidden"] == [16, 8]
+    assert deep.nets["left"].activations == ("tanh",) * 3
 
 
 def test_crossover_never_mixes_the_wheel_units():
@@ -271,10 +278,14 @@ def test_crossover_never_mixes_the_wheel_units():
 # ----------------------------------------------------------------------------- fused == Evaluator path == baseline
 
 
-@pytest.mark.parametrize("task", TASKS)
-@pytest.mark.parametrize("kind", KINDS)
-def test_fused_kernel_equals_evaluator_path(task, kind):
-    ctl = make_controller(task, kind, CFG)
+# the ANN's hidden layers besides task.toml's 16: appendix A.2's others, deeper ones through _ann_deep_pair
+ANN_HIDDEN = [(4,), (16, 16), (16, 16, 16)]
+
+
+@pytest.mark.parametrize("task,kind,hidden", [(t, k, None) for t in TASKS for k in KINDS]
+                         + [(t, "ann", h) for t in ("oa", "oalf") for h in ANN_HIDDEN], ids=lambda v: "x".join(map(str, v)) if isinstance(v, tuple) else str(v))
+def test_fused_kernel_equals_evaluator_path(task, kind, hidden):
+    ctl = make_controller(task, kind, CFG, hidden=hidden)
     arena = dataclasses.replace(task_arena(CFG, task, "evolve"), steps=100)
     rng = np.random.default_rng(11)
     flat = ctl.spec.random_flat(6, rng)
@@ -290,9 +301,10 @@ def test_fused_kernel_equals_evaluator_path(task, kind):
     assert np.ptp(a[:, :, 0]) > 0  # the genomes really differ
 
 
-@pytest.mark.parametrize("task,kind", [("oa", "dvpld"), ("lf", "fvpld"), ("oalf", "ann")])
-def test_fused_kernel_agrees_with_python_baseline(task, kind):
-    ctl = make_controller(task, kind, CFG)
+@pytest.mark.parametrize("task,kind,hidden", [("oa", "dvpld", None), ("lf", "fvpld", None), ("oalf", "ann", None),
+                                               ("oalf", "ann", (16, 16))], ids=lambda v: "x".join(map(str, v)) if isinstance(v, tuple) else str(v))
+def test_fused_kernel_agrees_with_python_baseline(task, kind, hidden):
+    ctl = make_controller(task, kind, CFG, hidden=hidden)
     arena = dataclasses.replace(task_arena(CFG, task, "evolve"), steps=80)
     flat = ctl.spec.random_flat(3, np.random.default_rng(2))
     noise = noise_for(CFG, arena, 1, 0)
@@ -447,12 +459,62 @@ def test_cli_genome_with_forged_meta_is_refused(tmp_path, capsys):
     (["--task", "oa", "--controller", "ann", "--backend", "ehw-sim"], "--backend"),
     (["--task", "oa", "--controller", "dvpld", "--backend", "fpga"], "--backend"),
     (["--task", "oa", "--controller", "dvpld", "--duration", "0.07"], "--duration"),
+    (["--task", "oalf", "--controller", "ann", "--hidden", "0"], "--hidden"),
+    (["--task", "oalf", "--controller", "ann", "--hidden", "a"], "--hidden"),
+    (["--task", "oalf", "--controller", "ann", "--hidden", "16-"], "--hidden"),
+    (["--task", "oalf", "--controller", "ann", "--hidden", "16-0-16"], "--hidden"),
+    (["--task", "oalf", "--controller", "dvpld", "--hidden", "16"], "--hidden"),
+    (["--task", "oalf", "--controller", "fvpld", "--hidden", "16-16"], "--hidden"),
 ])
-def test_cli_bad_input_exits_2_without_output(tmp_path, capsys, argv, needle):
+def test_cli_bad_input_exits_2_without_output(tmp_path, cli, argv, needle):
     out = tmp_path / "o"
-    assert main(["evolve", "nav2wd", *argv, "--out", str(out), "--generations", "1"]) == 2
-    assert needle in capsys.readouterr().err
+    code, _, err = cli("evolve", "nav2wd", *argv, "--out", out, "--generations", "1")
+    assert code == 2 and needle in err
     assert not out.exists() and not any(tmp_path.iterdir())
+
+
+def test_cli_evolve_hidden_16_16_and_validate_reads_it(tmp_path, cli):
+    out = tmp_path / "run"
+    code, stdout, _ = cli("evolve", "nav2wd", "--task", "oalf", "--controller", "ann", "--hidden", "16-16",
+                          "--generations", "2", "--population", "4", "--duration", "0.5", "--starts", "1", "--out", out)
+    assert code == 0 and "10-16-16-1" in stdout
+    res = json.loads((out / "results.json").read_text())
+    assert res["meta"]["ann"] == "10-16-16-1" and res["meta"]["hidden"] == [16, 16]
+    assert res["meta"]["thesis_mean_fitness"] == 67.32  # appendix A table 6, not section 4.2's 10-16-1 figure
+    g = json.loads((out / "best_genome.json").read_text())
+    assert g["meta"]["hidden"] == [16, 16]
+    assert [np.shape(g["genome"][f"left.L{i}"]) for i in (1, 2, 3)] == [(16, 11), (16, 17), (1, 17)]
+    # validate takes the hidden layers from the genome's meta; --hidden only checks them
+    code, stdout, _ = cli("validate", "nav2wd", "--genome", out / "best_genome.json", "--out", tmp_path / "v")
+    assert code == 0 and "10-16-16-1" in stdout and (tmp_path / "v" / "metrics.json").exists()
+    assert cli("validate", "nav2wd", "--genome", out / "results.json", "--hidden", "16-16", "--out",
+               tmp_path / "v1")[0] == 0
+    code, _, err = cli("validate", "nav2wd", "--genome", out / "best_genome.json", "--hidden", "16", "--out",
+                       tmp_path / "v2")
+    assert code == 2 and "--hidden" in err and "16-16" in err and not (tmp_path / "v2").exists()
+    # a genome saved before meta.hidden existed: its sizes are read from meta.ann
+    del g["meta"]["hidden"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(g))
+    assert cli("validate", "nav2wd", "--genome", old, "--out", tmp_path / "v3")[0] == 0
+    g["meta"]["ann"] = "10-16-1"  # meta that lies about the layers: the genome spec refuses it
+    old.write_text(json.dumps(g))
+    code, _, err = cli("validate", "nav2wd", "--genome", old, "--out", tmp_path / "v4")
+    assert code == 2 and "spec" in err and not (tmp_path / "v4").exists()
+
+
+def test_task_toml_ann_hidden_takes_a_size_or_a_list(tmp_path):
+    text = (Path(CFG.source)).read_text()
+    assert "\nhidden = 16\n" in text
+    p = tmp_path / "task.toml"
+    p.write_text(text.replace("\nhidden = 16\n", "\nhidden = [16, 8]\n"))
+    cfg = load_config(p)
+    assert cfg.ann_hidden == (16, 8) and CFG.ann_hidden == (16,)
+    assert make_controller("oalf", "ann", cfg).name == "oalf ann (ann 10-16-8-1)"
+    for bad in ("0", "[]", "[16, 0]", "true", '"16"', "[16.0]"):
+        p.write_text(text.replace("\nhidden = 16\n", f"\nhidden = {bad}\n"))
+        with pytest.raises(VpldError, match=r"ann\.hidden"):
+            load_config(p)
 
 
 def test_cli_arena_with_start_in_obstacle_exits_2(tmp_path, capsys):

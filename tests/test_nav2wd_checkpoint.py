@@ -42,9 +42,10 @@ def _same_run(a, b):
                                                                         b.evaluations, b.nav)
 
 
-@pytest.mark.parametrize("kind,stop_at", [("fvpld", 5), ("dvpld", 4)])
-def test_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, kind, stop_at):
-    ctl = make_controller("lf", kind, CFG)
+@pytest.mark.parametrize("kind,hidden,stop_at", [("fvpld", None, 5), ("dvpld", None, 4), ("ann", (16, 16), 5)],
+                         ids=lambda v: "x".join(map(str, v)) if isinstance(v, tuple) else str(v))
+def test_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, kind, hidden, stop_at):
+    ctl = make_controller("lf", kind, CFG, hidden=hidden)
     ev_a, te_a = _arenas()
     whole = evolve_run(ctl, ev_a, te_a, 7, generations=9, population=10)
 
@@ -97,6 +98,10 @@ def test_corrupt_and_foreign_checkpoints_are_refused_before_running(tmp_path):
     with pytest.raises(VpldError, match=r"seed-1\.nav\.json") as e:
         check_checkpoints(ctl, other, [1, 2], tmp_path, population=6)
     assert "another run" in str(e.value)
+    # another ANN (another genome spec): refused, whatever its hidden layers
+    for h in ((16,), (16, 16)):
+        with pytest.raises(VpldError, match=r"seed-1\."):
+            check_checkpoints(make_controller("lf", "ann", CFG, hidden=h), ev_a, [1], tmp_path, population=6)
     # another population: the GA checkpoint itself refuses
     with pytest.raises(VpldError, match=r"seed-1\.json"):
         check_checkpoints(ctl, ev_a, [1], tmp_path, population=8)

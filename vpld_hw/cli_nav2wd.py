@@ -87,7 +87,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     task = _choice(args.task, TASK_CHOICES, "--task")
     kind = _choice(args.controller, CONTROLLER_CHOICES, "--controller")
     cfg = load_config(args.config)
-    ctl = make_controller(task, kind, cfg, args.arch)
+    ctl = make_controller(task, kind, cfg, args.arch, args.hidden)
     _backend_checks(ctl, args.backend, args.bus)
     if args.population is not None and (args.population < 4 or args.population % 2):
         raise VpldError(field="--population", value=args.population, expected="an even number >= 4")
@@ -118,7 +118,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
                                                 ev=ev, record=True))
     meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None,
             "seeds": seeds, "config": cfg.source, "arena_evolve": a_ev.summary(), "arena_test": a_te.summary(),
-            "thesis_mean_fitness": THESIS_FITNESS[task][kind], "best_run_seed": best.seed}
+            "thesis_mean_fitness": thesis_fitness(ctl), "best_run_seed": best.seed}
     with files_into(out) as tmp:
         save_genome(tmp / "best_genome.json", ctl.spec, best.best_genome, {**meta, "seed": best.seed})
         for where, (arena, (bd, states)) in plots.items():
@@ -130,7 +130,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
 
     _console().print(
         f"{ctl.name}: {s['runs']} runs, mean best fitness {s['best_fitness_mean']:.2f} "
-        f"(thesis {THESIS_FITNESS[task][kind]}), test arena {s['test_arena_fitness_mean']:.2f}; generations to evolve "
+        f"(thesis {thesis_fitness(ctl) or '-'}), test arena {s['test_arena_fitness_mean']:.2f}; generations to evolve "
         f"mean {s['generations_mean']:.1f}; seconds per run {s['seconds_run_mean']:.2f} -> {out / 'results.json'}"
     )
     return 0
@@ -142,6 +142,18 @@ THESIS_FITNESS = {
     "lf": {"dvpld": 91.43, "fvpld": 91.6, "ann": 90.54},
     "oalf": {"dvpld": 74.64, "fvpld": 81.49, "ann": 74.24},
 }
+
+
+def thesis_fitness(ctl) -> float | None:
+    """The thesis's mean fitness for this controller, None where it evolved no such ANN (the ANN
+    variants of appendix A.2, OA-LF only: their row in campaign/thesis_ch6.toml)."""
+    if ctl.kind != "ann" or ctl.hidden == (16,):
+        return THESIS_FITNESS[ctl.task][ctl.kind]
+    from .campaign.report import chapter6_row
+
+    cell = {"task": "nav2wd", "controller": "ann", "options": {"task": ctl.task, "hidden": "-".join(map(str, ctl.hidden))}}
+    row = chapter6_row(cell, {})
+    return row["evolve_arena_fitness"][0] if row else None
 
 
 # ----------------------------------------------------------------------------- validate
@@ -173,6 +185,21 @@ def _best_run(path: str) -> int | None:
     return max(range(len(runs)), key=lambda i: fit[i])
 
 
+def _genome_hidden(meta: dict, source: str) -> tuple[int, ...] | None:
+    """The ANN's hidden-layer sizes a genome was evolved with: meta ``hidden`` ([16, 16]), else the sizes
+    inside meta ``ann`` ("10-16-1", genomes saved before ``hidden`` was recorded); None if neither is there."""
+    h = meta.get("hidden")
+    if h is None and isinstance(meta.get("ann"), str):
+        parts = meta["ann"].split("-")
+        h = [int(t) for t in parts[1:-1]] if len(parts) > 2 and all(t.isdigit() for t in parts) else meta["ann"]
+    if h is None:
+        return None
+    if not isinstance(h, list) or not h or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in h):
+        raise VpldError("corrupt genome meta", source=source, field="meta.hidden", value=h,
+                        expected="positive hidden-layer sizes, e.g. [16] or [16, 16]")
+    return tuple(h)
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from contextlib import nullcontext
 
@@ -196,7 +223,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     _choice(task, TASK_CHOICES, "meta.nav_task")
     _choice(kind, CONTROLLER_CHOICES, "meta.controller")
     cfg = load_config(args.config)
-    ctl = make_controller(task, kind, cfg, meta.get("arch") if kind != "ann" else None)
+    hidden = _genome_hidden(meta, args.genome) if kind == "ann" else None
+    if args.hidden is not None:
+        if kind != "ann":
+            raise VpldError(field="--hidden", value="-".join(map(str, args.hidden)),
+                            expected=f"no --hidden: the genome is a {kind} controller's")
+        if hidden is not None and args.hidden != hidden:
+            raise VpldError("genome of an ANN with other hidden layers", source=args.genome, field="--hidden",
+                            value="-".join(map(str, args.hidden)), expected="-".join(map(str, hidden)))
+        hidden = args.hidden
+    ctl = make_controller(task, kind, cfg, meta.get("arch") if kind != "ann" else None, hidden)
     _backend_checks(ctl, args.backend, args.bus)
     genome = load_genome(args.genome, ctl.spec, run=args.run if args.run is not None else _best_run(args.genome))
     arena = task_arena(cfg, task, args.arena)
@@ -207,7 +243,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
                                   else cfg.validate_noise_seed, ev=ev, record=True)
     data = {"task": "nav2wd", "nav_task": task, "controller": kind, "genome": str(args.genome),
             "backend": args.backend, "arena": arena.summary(), "fitness": bd,
-            "thesis_mean_fitness": THESIS_FITNESS[task][kind]}
+            "thesis_mean_fitness": thesis_fitness(ctl)}
     with files_into(out) as tmp:
         (tmp / "metrics.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         plot_trajectories(tmp / "trajectories.png", arena, states, ctl.name, bd["fitness"])
@@ -254,6 +290,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def add_commands(groups: dict, arch_help: str) -> None:
     from .backends import BACKENDS, BUSES
     from .cli import _seed, positive
+    from .cli_evolve import _hidden
 
     def common(p, what: str) -> None:
         p.add_argument("--backend", default="soft", metavar="|".join(BACKENDS),
@@ -274,6 +311,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--task", required=True, metavar="oa|lf|oalf", help="obstacle avoidance, light following, both")
     e.add_argument("--controller", required=True, metavar="dvpld|fvpld|ann")
     e.add_argument("--arch", default=None, help="VPLD architecture (default nav2wd-<task>-d / -f), " + arch_help)
+    e.add_argument("--hidden", type=_hidden, default=None,
+                   help="ANN hidden-layer sizes, dash-separated: 4, 8, 16, 16-16, 16-16-16 (appendix A.2); "
+                        "default task.toml [ann] hidden (16); only with --controller ann")
     e.add_argument("--runs", type=positive("--runs"), default=1, help="runs, with seeds S, S+1, ...")
     e.add_argument("--seed", type=_seed, default=0, help="seed of the first run")
     e.add_argument("--out", required=True, help="output directory (results.json, plots, best_genome.json)")
@@ -295,6 +335,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
     v.add_argument("--run", type=int, default=None, help="run index in results.json (default: the run with the best fitness)")
     v.add_argument("--task", default=None, help="check that the genome is for this task")
     v.add_argument("--controller", default=None, help="check that the genome is for this controller")
+    v.add_argument("--hidden", type=_hidden, default=None,
+                   help="ANN hidden-layer sizes (e.g. 16-16); read from the genome's meta, so this only checks "
+                        "it (or supplies it for a genome without one)")
     v.add_argument("--noise-seed", type=_seed, default=None, help="sensor noise seed (default from task.toml)")
     common(v, "validate")
     v.set_defaults(func=cmd_validate)

@@ -41,8 +41,7 @@ def _controller(ctl, genome):
     sens = [int(i) for i in ctl.sensors]
     max_rpm = ctl.cfg.max_rpm
     if ctl.kind == "ann":
-        layers = {u: [(genes_to_values(genome[f"{u}.L1"]).tolist()), genes_to_values(genome[f"{u}.L2"]).tolist()]
-                  for u in ("left", "right")}
+        layers = {u: [genes_to_values(genome[b]).tolist() for b in ctl.nets[u].block_names] for u in ("left", "right")}
 
         def ann(x, ls):
             for rows in ls:

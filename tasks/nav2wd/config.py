@@ -39,7 +39,7 @@ class NavConfig:
     generations: int
     mutation_rate: dict
     converged_within: float
-    ann_hidden: int
+    ann_hidden: tuple[int, ...]  # hidden-layer sizes of each wheel's ANN (appendix A.2)
     arenas: dict
     validate_noise_seed: int
     source: str = "<python>"
@@ -73,6 +73,16 @@ def _angles(d: dict, key: str, src: str, prefix: str, n: int) -> tuple[float, ..
     if len(v) != n or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in v):
         raise VpldError(source=src, field=f"{prefix}{key}", value=v, expected=f"{n} angles in degrees")
     return tuple(float(a) for a in v)
+
+
+def _hidden(d: dict, src: str) -> tuple[int, ...]:
+    """``[ann] hidden``: one layer's size (16) or a list of them ([16, 16])."""
+    v = _get(d, "hidden", (int, list), src, "ann.")
+    h = [v] if isinstance(v, int) else v
+    if not h or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in h):
+        raise VpldError(source=src, field="ann.hidden", value=v,
+                        expected="a positive layer size or a list of them, e.g. 16 or [16, 16]")
+    return tuple(h)
 
 
 def load_config(path: str | Path | None = None) -> NavConfig:
@@ -112,7 +122,7 @@ def load_config(path: str | Path | None = None) -> NavConfig:
         generations=_get(s["ga"], "generations", int, src, "ga."),
         mutation_rate={t: float(rates[t]) for t in TASKS},
         converged_within=float(_get(s["ga"], "converged_within", (int, float), src, "ga.")),
-        ann_hidden=_get(s["ann"], "hidden", int, src, "ann."),
+        ann_hidden=_hidden(s["ann"], src),
         arenas=arenas,
         validate_noise_seed=_get(s["arenas"], "validate_noise_seed", int, src, "arenas."),
         source=src,

@@ -11,11 +11,14 @@ IR then light.
 * F-VPLD (16-1, ``arith21-clamp2``): the readings as floats, 8 / 4 / 10 inputs;
   RPM = RPM_max * output / 2 (eq. 4.50).
 * ANN (16 tanh -> 1 tanh): the F-VPLD's inputs; RPM = RPM_max * output (eq. 4.51).
+  Other hidden layers (``hidden``, appendix A.2: 4, 8, 16, 16-16, 16-16-16) are
+  built the same way, tanh on every layer.
 
 Genome: one block per unit and layer array, so crossover never mixes the
 left and the right unit (sections 4.2.2, 4.2.4). VPLD units: the flat CBS with
 the per-FAB two-part crossover (Fig. 4-48); ANN units: ``<unit>.L1`` [16, n+1]
-and ``<unit>.L2`` [1, 17] with the per-neuron two-part crossover (Fig. 4-51).
+and ``<unit>.L2`` [1, 17] with the per-neuron two-part crossover (Fig. 4-51);
+with more hidden layers ``<unit>.L1`` .. ``<unit>.L<k+1>``.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ KIND_CODE = {"dvpld": 0, "fvpld": 1, "ann": 2}
 class NavController:
     """One controller kind for one task: architecture (or ANN), genome spec, input encoding."""
 
-    def __init__(self, task: str, kind: str, cfg: NavConfig, arch: str | Architecture | None = None) -> None:
+    def __init__(self, task: str, kind: str, cfg: NavConfig, arch: str | Architecture | None = None,
+                 hidden: tuple[int, ...] | None = None) -> None:
         if task not in TASKS:
             raise VpldError(field="--task", value=task, expected=" | ".join(TASKS))
         if kind not in CONTROLLERS:
@@ -52,11 +56,19 @@ class NavController:
         n = len(SENSORS[task])
         self.arch: Architecture | None = None
         self.ann: ANN | None = None
+        self.hidden: tuple[int, ...] | None = None
+        if kind != "ann" and hidden is not None:
+            raise VpldError(field="--hidden", value="-".join(map(str, hidden)),
+                            expected="no --hidden with a VPLD controller (only --controller ann has hidden layers)")
         if kind == "ann":
             if arch is not None:
                 raise VpldError(field="--arch", value=str(arch), expected="no architecture for the ANN controller")
+            h = tuple(cfg.ann_hidden if hidden is None else hidden)
+            if not h or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1 for v in h):
+                raise VpldError(field="--hidden", value=str(hidden), expected="positive hidden-layer sizes, e.g. 16 or 16-16")
+            self.hidden = tuple(int(v) for v in h)
             self.n_inputs = 2 + n
-            self.nets = {u: ANN(self.n_inputs, (cfg.ann_hidden, 1), "tanh", name=u) for u in UNITS}
+            self.nets = {u: ANN(self.n_inputs, (*self.hidden, 1), "tanh", name=u) for u in UNITS}
             self.ann = self.nets["left"]
             spec = None
             for u in UNITS:
@@ -81,7 +93,7 @@ class NavController:
 
     @property
     def name(self) -> str:
-        what = self.arch.name if self.arch is not None else f"ann {self.n_inputs}-{self.cfg.ann_hidden}-1"
+        what = self.arch.name if self.arch is not None else f"ann {self.ann}"
         return f"{self.task} {self.kind} ({what})"
 
     @property
@@ -110,9 +122,10 @@ class NavController:
         if self.arch is not None:
             d.update(arch=self.arch.name, arch_hash=self.arch.hash, cbs_bits_per_unit=self.arch.cbs_bits)
         else:
-            d.update(ann=f"{self.n_inputs}-{self.cfg.ann_hidden}-1")
+            d.update(ann=str(self.ann), hidden=list(self.hidden))
         return d
 
 
-def make_controller(task: str, kind: str, cfg: NavConfig, arch: str | None = None) -> NavController:
-    return NavController(task, kind, cfg, arch)
+def make_controller(task: str, kind: str, cfg: NavConfig, arch: str | None = None,
+                    hidden: tuple[int, ...] | None = None) -> NavController:
+    return NavController(task, kind, cfg, arch, hidden)

@@ -7,7 +7,8 @@ are the same functions (:mod:`.physics`), the D-VPLD is the truth-table form
 of vpld_hw.soft.lut (out-of-range mux selections read the constant-0 row, FE
 codes without a function give 0), the F-VPLD repeats the generated
 ``arith21-clamp2`` kernel's expressions operation for operation, and the ANN
-repeats vpld_hw.ann._layer.
+repeats vpld_hw.ann._layer: with one hidden layer by the tuned ``_ann_pair``,
+with more (appendix A.2's 16-16, 16-16-16) by ``_ann_deep_pair``.
 """
 
 from __future__ import annotations
@@ -219,9 +220,57 @@ def _ann_pair(wh, wo, x, hid):
     return tanh(acc_l), tanh(acc_r)
 
 
+@njit(cache=True, nogil=True)
+def _ann_deep_weights(flat, p, u, offs, sizes, w):
+    """Unit u of genome p's ANN with layer sizes ``sizes`` (n, H1, ..., Hk, 1), decoded once per episode:
+    w[u, l, i, j] the weight of layer l's input i to its neuron j (transposed, i = sizes[l] the bias).
+    Layer 0's bias has the constant inputs' terms added, as in _ann_weights."""
+    for l in range(sizes.shape[0] - 1):
+        m = sizes[l]
+        o = offs[u, l]
+        for j in range(sizes[l + 1]):
+            for i in range(m + 1):
+                w[u, l, i, j] = (flat[p, o + j * (m + 1) + i] - 100) / 100.0
+            if l == 0:
+                acc = w[u, 0, m, j]
+                acc += w[u, 0, 0, j] * 0.0
+                acc += w[u, 0, 1, j] * 1.0
+                w[u, 0, m, j] = acc
+
+
+@njit(cache=True, nogil=True)
+def _ann_deep_pair(w, sizes, x, a, b):
+    """Both wheel units' outputs through every layer (tanh on each), in vpld_hw.ann._layer's order
+    (bias first, then w_i y_i for i = 0, 1, ...); a, b [2, max width] hold one layer's outputs."""
+    L = sizes.shape[0] - 1
+    m = sizes[0]
+    H = sizes[1]
+    for u in range(2):
+        for j in range(H):
+            a[u, j] = w[u, 0, m, j]  # bias + w_0 * 0 + w_1 * 1 (see _ann_deep_weights)
+        for i in range(2, m):
+            v = x[i]
+            for j in range(H):
+                a[u, j] += w[u, 0, i, j] * v
+        for j in range(H):
+            a[u, j] = tanh(a[u, j])
+        for l in range(1, L):
+            k = sizes[l]
+            n = sizes[l + 1]
+            for j in range(n):
+                b[u, j] = w[u, l, k, j]
+            for i in range(k):
+                v = a[u, i]
+                for j in range(n):
+                    b[u, j] += w[u, l, i, j] * v
+            for j in range(n):
+                a[u, j] = tanh(b[u, j])
+    return a[0, 0], a[1, 0]
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_dirs, boxes, explorable, starts,
-                noise, out, traj, record):
+def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, sizes, offs_d, par, ir_dirs, boxes,
+                explorable, starts, noise, out, traj, record):
     P = flat.shape[0]
     S = starts.shape[0]
     T = noise.shape[1]
@@ -245,6 +294,10 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         hid = np.empty((2, hidden))
         wh = np.empty((2, n_in + 1, hidden))
         wo = np.empty((2, hidden + 1))
+        wide = sizes.max()  # the deeper ANN's (kind 3) buffers; tiny for the other kinds
+        wd = np.empty((2, sizes.shape[0] - 1, wide + 1, wide))
+        ya = np.empty((2, wide))
+        yb = np.empty((2, wide))
         prog_l = np.zeros((nf, 5), dtype=np.int64)
         prog_r = np.zeros((nf, 5), dtype=np.int64)
         fprog_l = np.zeros((nf, 6), dtype=np.int64)
@@ -256,9 +309,12 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
         elif kind == 1:
             m_l = _fvpld_program(flat, p, offs[0], k1, fab_src, n_in, fprog_l)
             m_r = _fvpld_program(flat, p, offs[1], k1, fab_src, n_in, fprog_r)
-        else:
+        elif kind == 2:
             _ann_weights(flat, p, 0, offs[0], offs2[0], wh, wo)
             _ann_weights(flat, p, 1, offs[1], offs2[1], wh, wo)
+        else:
+            _ann_deep_weights(flat, p, 0, offs_d, sizes, wd)
+            _ann_deep_weights(flat, p, 1, offs_d, sizes, wd)
         start_episode(starts[s], par, explorable, st, acc, visited)
         if record:
             for c in range(4):
@@ -294,7 +350,10 @@ def _population(kind, flat, offs, offs2, fab_src, k1, tt, sidx, hidden, par, ir_
                     rl = rpm_float(_fvpld_run(fprog_l, m_l, xf, sigf), 2.0, max_rpm)
                     rr = rpm_float(_fvpld_run(fprog_r, m_r, xf, sigf), 2.0, max_rpm)
                 else:
-                    yl, yr = _ann_pair(wh, wo, xf, hid)
+                    if kind == 2:
+                        yl, yr = _ann_pair(wh, wo, xf, hid)
+                    else:
+                        yl, yr = _ann_deep_pair(wd, sizes, xf, ya, yb)
                     rl = rpm_float(yl, 1.0, max_rpm)
                     rr = rpm_float(yr, 1.0, max_rpm)
             advance(st, acc, rl, rr, sees, par, boxes, explorable, visited)
@@ -325,12 +384,20 @@ def simulate_flat(ctl, arena, flat: np.ndarray, noise: np.ndarray, *, record: bo
     S, T = arena.n_starts, arena.steps
     par = params(ctl.cfg, arena)
     kind = {"dvpld": 0, "fvpld": 1, "ann": 2}[k]
+    sizes = np.ones(2, dtype=np.int64)
+    offs_d = np.zeros((2, 1), dtype=np.int64)
     if k == "ann":
         offs = np.array([ctl.offsets[f"{u}.L1"] for u in ("left", "right")], dtype=np.int64)
         offs2 = np.array([ctl.offsets[f"{u}.L2"] for u in ("left", "right")], dtype=np.int64)
         fab_src = np.zeros((1, 2), dtype=np.int64)
         k1 = 1
-        hidden = ctl.cfg.ann_hidden
+        hidden = ctl.hidden[0]
+        if len(ctl.hidden) > 1:  # the one-hidden-layer path stays the tuned _ann_pair
+            kind = 3
+            sizes = np.array([ctl.n_inputs, *ctl.hidden, 1], dtype=np.int64)
+            offs_d = np.array([[ctl.offsets[b] for b in ctl.nets[u].block_names] for u in ("left", "right")],
+                              dtype=np.int64)
+            hidden = 1
     else:
         if k == "fvpld" and ctl.arch.table.name not in FUSED_TABLES:
             raise ValueError(f"no fused kernel for FE table {ctl.arch.table.name!r}")
@@ -348,7 +415,7 @@ def simulate_flat(ctl, arena, flat: np.ndarray, noise: np.ndarray, *, record: bo
     # a few at a time rather than in two fixed halves, or one thread waits for the other
     chunk = numba.set_parallel_chunksize(4)
     try:
-        _population(kind, flat, offs, offs2, fab_src, k1, tt, ctl.sensors, hidden, par,
+        _population(kind, flat, offs, offs2, fab_src, k1, tt, ctl.sensors, hidden, sizes, offs_d, par,
                     ir_dirs(ctl.cfg), np.ascontiguousarray(arena.boxes),
                     arena.explorable, np.ascontiguousarray(arena.starts),
                     np.ascontiguousarray(noise, dtype=np.float64), out, traj, record)
