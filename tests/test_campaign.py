@@ -370,3 +370,25 @@ def test_a_killed_dask_worker_is_replaced_and_its_run_rescheduled(tmp_path, long
     for (_, name), r in _records(out).items():
         assert _science(r) == long_refs[r["seed"]]
         assert r["starts"] == (2 if name == work.name + ".json" else 1)
+
+
+@pytest.mark.parametrize("argv", [
+    ("hexapod", "--controller", "vpld", "--generations", "3"),
+    ("nav2wd", "--controller", "dvpld", "--task", "lf", "--generations", "2", "--population", "10"),
+    ("charrec", "--controller", "fvpld", "--generations", "3", "--noise-trials", "2"),
+    ("melanoma", "--controller", "fvpld", "--synthetic", "16", "--generations", "3"),
+])
+def test_evolve_no_plots_writes_the_records_only(cli, tmp_path, argv):
+    """The campaign runs every evolve command with --no-plots: the same results.json, no PNG."""
+    with_plots, without = tmp_path / "p", tmp_path / "n"
+    assert cli("evolve", *argv, "--seed", "4", "--out", with_plots)[0] == 0
+    code, _, err = cli("evolve", *argv, "--seed", "4", "--out", without, "--no-plots")
+    assert code == 0, err
+    assert not list(without.rglob("*.png")) and list(with_plots.rglob("*.png"))
+    got = {p.relative_to(without) for p in without.rglob("*.json")}
+    assert got and got == {p.relative_to(with_plots) for p in with_plots.rglob("*.json")}
+    for rel in got:
+        if rel.name == "results.json":
+            a, b = (json.loads((d / rel).read_text()) for d in (with_plots, without))
+            assert [r["best_fitness_per_generation"] for r in a["runs"]] == \
+                [r["best_fitness_per_generation"] for r in b["runs"]]

@@ -284,9 +284,46 @@ def _random_data(n=150, seed=0):
     return x, (x[:, 0] + x[:, 5] * x[:, 9] > 0.8).astype(np.int8)
 
 
-@pytest.mark.parametrize("kind", ["dvpld", "fvpld", "ann"])
-def test_fused_soft_path_equals_the_evaluator_path(kind):
-    clf = make_classifier(kind, CFG)
+def _derived(tmp_path, base, **changes):
+    """A chapter-6 architecture derived the campaign's way (base_arch + layers / fe_table), as a TOML file."""
+    from vpld_hw.campaign.config import derive_arch
+
+    name, text = derive_arch(base, changes, "test", "grid[0]")
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+# (controller, derived [vpld] changes or the ANN's options): the thesis's variants, section 6.4 / appendix A.4
+VARIANTS = {
+    "dvpld": ("dvpld", {}),
+    "d-16-1-logic31": ("dvpld", {"layers": [16, 1], "fe_table": "logic31"}),
+    "d-16-3-logic21": ("dvpld", {"layers": [16, 3]}),
+    "d-16-9-logic31": ("dvpld", {"fe_table": "logic31"}),
+    "fvpld": ("fvpld", {}),
+    "f-16-1-sigmoid": ("fvpld", {"layers": [16, 1]}),
+    "f-16-1-clamp2": ("fvpld", {"layers": [16, 1], "fe_table": "arith21-clamp2"}),
+    "f-16-3-clamp2": ("fvpld", {"fe_table": "arith21-clamp2"}),
+    "ann": ("ann", {}),
+    "ann-16-16-1-tanh": ("ann", {"outputs": 1}),
+    "ann-16-16-3-sigmoid": ("ann", {"activation": "sigmoid"}),
+    "ann-16-16-1-sigmoid": ("ann", {"outputs": 1, "activation": "sigmoid"}),
+    "ann-16-8-3-tanh": ("ann", {"hidden": 8}),
+}
+
+
+def _variant(name, tmp_path):
+    kind, changes = VARIANTS[name]
+    if kind == "ann":
+        return make_classifier(kind, CFG, **changes)
+    base = {"dvpld": "melanoma-d-16-9", "fvpld": "melanoma-f-16-3"}[kind]
+    return make_classifier(kind, CFG, str(_derived(tmp_path, base, **changes)) if changes else None)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_fused_soft_path_equals_the_evaluator_path(variant, tmp_path):
+    clf = _variant(variant, tmp_path)
+    kind = clf.kind
     x, y = _random_data()
     with open_evaluator(clf.arch, "soft") if clf.arch is not None else _null() as ev:
         fused = Scorer(clf, x, y, ev)
@@ -312,8 +349,21 @@ class _null:
         return False
 
 
-def test_dvpld_output_groups_and_threshold():
-    clf = make_classifier("dvpld", CFG)
+# (outputs, bits -> classifier output): 16-9 the mean of the 3 group sums (Fig. 6-16), 16-3 the sum of its
+# 3 bits (Fig. 6-17), 16-1 the bit (section 6.4.1)
+DVPLD_GROUPS = [
+    (9, [1, 0, 0, 0, 0, 0, 0, 0, 0], 1 / 3), (9, [1, 0, 0, 0, 1, 0, 0, 0, 0], 2 / 3),
+    (9, [1, 1, 1, 1, 1, 1, 1, 1, 1], 3.0), (9, [1, 1, 0, 0, 0, 0, 0, 0, 1], 1.0),
+    (3, [0, 0, 0], 0.0), (3, [0, 1, 0], 1.0), (3, [1, 0, 1], 2.0), (3, [1, 1, 1], 3.0),
+    (1, [0], 0.0), (1, [1], 1.0),
+]
+
+
+@pytest.mark.parametrize("n_out, bits, want", DVPLD_GROUPS)
+def test_dvpld_output_groups_and_threshold(n_out, bits, want, tmp_path):
+    arch = None if n_out == 9 else str(_derived(tmp_path, "melanoma-d-16-9", layers=[16, n_out]))
+    clf = make_classifier("dvpld", CFG, arch)
+    assert clf.arch.outputs == n_out
 
     class Fixed:  # an evaluator returning chosen output bits
         backend = "test"
@@ -322,14 +372,55 @@ def test_dvpld_output_groups_and_threshold():
             self.bits = np.asarray(bits, dtype=np.uint8)
 
         def evaluate(self, configs, inputs):
-            return np.broadcast_to(self.bits, (configs.shape[0], inputs.shape[0], 9))
+            return np.broadcast_to(self.bits, (configs.shape[0], inputs.shape[0], n_out))
 
     flat = clf.spec.random_flat(1, np.random.default_rng(0))
     x = clf.encode(np.zeros((2, 16)))
-    one = clf.outputs(Fixed([1, 0, 0, 0, 0, 0, 0, 0, 0]), flat, x)
-    two = clf.outputs(Fixed([1, 0, 0, 0, 1, 0, 0, 0, 0]), flat, x)
-    assert one[0, 0] == pytest.approx(1 / 3) and two[0, 0] == pytest.approx(2 / 3)  # mean of the 3 group sums
-    assert not one[0, 0] > clf.threshold and two[0, 0] > clf.threshold
+    out = clf.outputs(Fixed(bits), flat, x)
+    assert out[0, 0] == pytest.approx(want)
+    assert bool(out[0, 0] > clf.threshold) == (want > 0.5)  # threshold 0.5 (task.toml [classify])
+
+
+@pytest.mark.parametrize("kind, layers", [("dvpld", [16, 2]), ("dvpld", [16, 4]), ("fvpld", [16, 2])])
+def test_vpld_outputs_must_be_one_or_groups_of_three(kind, layers, tmp_path):
+    base = {"dvpld": "melanoma-d-16-9", "fvpld": "melanoma-f-16-3"}[kind]
+    with pytest.raises(VpldError, match="1 or a multiple of 3 outputs") as err:
+        make_classifier(kind, CFG, str(_derived(tmp_path, base, layers=layers)))
+    assert err.value.field == "architecture"
+
+
+def test_fvpld_threshold_follows_the_output_function(tmp_path):
+    sig = make_classifier("fvpld", CFG)
+    clamp = make_classifier("fvpld", CFG, str(_derived(tmp_path, "melanoma-f-16-3", fe_table="arith21-clamp2")))
+    relu = make_classifier("fvpld", CFG, str(_derived(tmp_path, "melanoma-f-16-3", fe_table="arith21-relu")))
+    assert (sig.threshold, clamp.threshold, relu.threshold) == (0.5, 0.5, 0.5)
+    other = CFG.with_values(fvpld_threshold={"clamp2": 0.0, "sigmoid": 0.25}, threshold=0.75)
+    assert make_classifier("fvpld", other, str(clamp.arch.source)).threshold == 0.0
+    assert make_classifier("fvpld", other).threshold == 0.25
+    assert make_classifier("fvpld", other, str(relu.arch.source)).threshold == 0.75  # not listed: threshold
+    assert make_classifier("ann", other).threshold == 0.75
+    for bad, field in (({"tanh": 0.5}, "classify.fvpld_threshold.tanh"),
+                       ({"clamp2": "high"}, "classify.fvpld_threshold.clamp2")):
+        with pytest.raises(VpldError) as err:
+            CFG.with_values(fvpld_threshold=bad)
+        assert err.value.field == field
+
+
+def test_ann_variants_and_their_options():
+    for opts, name, acts in (({}, "16-16-3", "tanh"), ({"outputs": 1}, "16-16-1", "tanh"),
+                             ({"activation": "sigmoid", "hidden": 4}, "16-4-3", "sigmoid")):
+        clf = make_classifier("ann", CFG, **opts)
+        assert str(clf.net) == name and clf.net.activations == (acts, acts) and clf.meta()["activation"] == acts
+    # appendix A.4's search spaces follow: 201 ** (17 * 16 + 17 * outputs)
+    assert make_classifier("ann", CFG, outputs=1).spec.search_space_log10 == pytest.approx(289 * math.log10(201))
+    for opts, option in (({"outputs": 2}, "--ann-outputs"), ({"activation": "relu"}, "--activation"),
+                         ({"hidden": 0}, "--hidden")):
+        with pytest.raises(VpldError) as err:
+            make_classifier("ann", CFG, **opts)
+        assert err.value.field == option
+    with pytest.raises(VpldError) as err:
+        make_classifier("fvpld", CFG, activation="sigmoid")
+    assert err.value.field == "--activation"
 
 
 def test_confusion_counts():
@@ -383,6 +474,50 @@ def test_cli_evolve_short_run(cli, synth_features, tmp_path):
     assert len(r["test_accuracy_per_generation"]) == len(r["train_accuracy_per_generation"]) == r["generations"] + 1
     assert set(d["summary"]["melanoma"]) >= {"generations_to_best", "train_accuracy_percent", "test_accuracy_percent"}
     assert "SYNTHETIC" in stdout
+
+
+@pytest.mark.parametrize("controller, derive, options, meta", [
+    ("dvpld", ("melanoma-d-16-9", {"layers": [16, 3]}), [],
+     {"arch": "melanoma-d-16-9.layers_16-3", "fe_table": "logic21", "outputs": 3}),
+    ("fvpld", ("melanoma-f-16-3", {"layers": [16, 1], "fe_table": "arith21-clamp2"}), [],
+     {"arch": "melanoma-f-16-3.layers_16-1.fe_table_arith21-clamp2", "fe_table": "arith21-clamp2", "outputs": 1,
+      "threshold": 0.5}),
+    ("ann", None, ["--hidden", 16, "--ann-outputs", 1, "--activation", "sigmoid"],
+     {"ann": "16-16-1", "activation": "sigmoid"}),
+])
+def test_cli_evolve_chapter6_variants(cli, synth_features, tmp_path, controller, derive, options, meta):
+    _, path = synth_features
+    if derive is not None:
+        options = ["--arch", _derived(tmp_path, derive[0], **derive[1])]
+    out = tmp_path / "run"
+    code, _, err = cli("evolve", "melanoma", "--controller", controller, "--features", path, "--generations", 6,
+                       "--population", 10, "--seed", 2, *options, "--out", out)
+    assert code == 0, err
+    d = json.loads((out / "results.json").read_text())
+    assert {k: d["meta"][k] for k in meta} == meta
+    r = d["runs"][0]
+    assert r["generations"] == 6 or r["best_fitness"] == 1.0
+    g = json.loads((out / "best_genome.json").read_text())
+    genes = {k: np.asarray(v) for k, v in g["genome"].items()}
+    if controller == "ann":
+        assert genes["ann.L2"].shape == (1, 17)  # one output neuron: 16 weights and a bias
+    else:
+        assert sum(v.shape[0] for v in genes.values()) == 16 + meta["outputs"]  # FABs of both layers
+
+
+def test_cli_ann_options_refused_and_checked(cli, synth_features, tmp_path):
+    _, path = synth_features
+    out = tmp_path / "none"
+    for args, option in ((["--controller", "dvpld", "--hidden", 8], "--hidden"),
+                         (["--controller", "fvpld", "--activation", "sigmoid"], "--activation"),
+                         (["--controller", "dvpld,fvpld", "--ann-outputs", 1], "--ann-outputs"),
+                         (["--controller", "ann", "--ann-outputs", 2], "--ann-outputs"),
+                         (["--controller", "ann", "--activation", "relu"], "--activation"),
+                         (["--controller", "ann", "--hidden", 0], "--hidden"),
+                         (["--controller", "dvpld", "--arch", _derived(tmp_path, "melanoma-d-16-9", layers=[16, 2])],
+                          "architecture")):
+        code, _, err = cli("evolve", "melanoma", *args, "--features", path, "--generations", 2, "--out", out)
+        assert code == 2 and option in err and not out.exists(), (args, err)
 
 
 def test_cli_bad_input_exits_2_without_output(cli, synth_features, tmp_path):
@@ -439,28 +574,36 @@ def test_unit_cache_never_returns_another_rows_values():
         assert np.array_equal(vals[slots], compute(one))
 
 
-def test_ann_decisions_from_tanh_bounds_equal_the_exact_outputs():
-    """The fused ANN count takes a decision from tanh bounds where they settle it: the bounds hold,
+@pytest.mark.parametrize("activation, outputs", [("tanh", 3), ("sigmoid", 3), ("sigmoid", 1)])
+def test_ann_decisions_from_activation_bounds_equal_the_exact_outputs(activation, outputs):
+    """The fused ANN count takes a decision from activation bounds where they settle it: the bounds hold,
     and near the threshold (where they cannot settle it) the count is still the exact outputs' one."""
     import math
 
-    from vpld_hw.tasks.melanoma.fastfit import _tanh_bounds, _tanh_grid
+    from vpld_hw.tasks.melanoma.fastfit import _act_bounds, _act_grid
 
-    grid = _tanh_grid()
+    from vpld_hw.ann import ACTIVATIONS, activate
+
+    act = ACTIVATIONS.index(activation)
+    exact = math.tanh if activation == "tanh" else (lambda v: 1.0 / (1.0 + math.exp(-v)))
+    grid = _act_grid(act)
     rng = np.random.default_rng(4)
     pts = np.concatenate([rng.uniform(-12, 12, 20000), rng.normal(0, 0.7, 20000), np.arange(-2600, 2601) / 256.0,
                           np.nextafter(np.arange(-2600, 2601) / 256.0, 1), [-30.0, 30.0, 0.0, -0.0]])
     for a in pts:
-        lo, hi = _tanh_bounds(a, grid)
-        assert lo <= math.tanh(a) <= hi and hi - lo < 0.05
-    clf = make_classifier("ann", CFG)
+        lo, hi = _act_bounds(a, grid, act)
+        assert lo <= exact(a) <= hi and lo <= activate(act, a) <= hi and hi - lo < 0.05
+    clf = make_classifier("ann", CFG, activation=activation, outputs=outputs)
     x, y = _random_data(seed=2)
     fused, plain = Scorer(clf, x, y), Scorer(clf, x, y, fused=False)
     g = clf.spec.unflatten(clf.spec.random_flat(40, np.random.default_rng(5)))
     out = g["ann.L2"]
-    # output neurons with small weights around a bias near atanh(0.5) = 0.549: means right at the threshold
-    out[:, :, :-1] = 100 + np.random.default_rng(6).integers(-2, 3, out[:, :, :-1].shape)
-    out[:, :, -1] = np.random.default_rng(7).integers(153, 157, out[:, :, -1].shape)
+    # output neurons with small weights around a bias near act^-1(0.5) (tanh: 0.549, sigmoid: 0):
+    # means right at the threshold
+    centre = 155 if activation == "tanh" else 100
+    out[:, :, :-1] = 100 + np.random.default_rng(6).integers(-2, 3, out[:, :, :-1].shape) // (
+        1 if activation == "tanh" else 2)
+    out[:, :, -1] = np.random.default_rng(7).integers(centre - 2, centre + 2, out[:, :, -1].shape)
     flat = clf.spec.flatten(g)
     scores = plain.outputs(flat)
     assert (np.abs(scores - 0.5) < 0.02).mean() > 0.5  # most samples straddle the bounds

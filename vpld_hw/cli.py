@@ -101,6 +101,13 @@ def positive(name: str):
     return _int_at_least(name, 1, "a positive integer")
 
 
+def no_plots_option(p: argparse.ArgumentParser) -> None:
+    """`--no-plots` of the evolve commands: results.json and the genome only (campaigns, whose
+    report draws its own figures from the records, run many short runs)."""
+    p.add_argument("--no-plots", action="store_true",
+                   help="write results.json and best_genome.json only, no PNGs (faster short runs)")
+
+
 def _dump(obj: Any) -> str:
     return json.dumps(obj, indent=2) + "\n"
 

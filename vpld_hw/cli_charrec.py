@@ -141,10 +141,12 @@ def cmd_evolve(args: argparse.Namespace) -> int:
         meta["ehw_sim"] = hw
     title = f"charrec {ctl.name}"
     with files_into(out) as stage:
-        report.write(stage, results, title=title, meta=meta, fitness_label="best fitness (26 = all letters)")
+        report.write(stage, results, title=title, meta=meta, fitness_label="best fitness (26 = all letters)",
+                     plots=not args.no_plots)
         best = max(results.runs, key=lambda r: (r.solved, r.best_fitness, -r.generations))
         save_genome(stage / "best_genome.json", ctl.spec, best.best_genome, {**meta, "seed": best.seed, "noise": None})
-        noise.plot(stage / "noise.png", {ctl.kind: acc}, title)
+        if not args.no_plots:
+            noise.plot(stage / "noise.png", {ctl.kind: acc}, title)
     s = results.summary
     from .cli import _console
 
@@ -245,7 +247,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def add_commands(groups: dict, arch_help: str) -> None:
     from .backends import BACKENDS, BUSES
-    from .cli import _seed, positive
+    from .cli import _seed, no_plots_option, positive
     from .cli_evolve import _hidden
 
     def common(p):
@@ -279,6 +281,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
                    help="generation cap per run (default from the task config: 10000); runs stop when all 26 are recognised")
     e.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
                    help="checkpoint every K generations into OUT/checkpoints (a rerun resumes from them)")
+    no_plots_option(e)
     e.set_defaults(func=cmd_evolve)
 
     v = groups["validate"].add_parser("charrec", help="letters recognised and accuracy under pixel noise of an evolved classifier")

@@ -94,7 +94,7 @@ def _evolve(args, cfg, ctl, out, seeds, max_g, ckpt) -> int:
         bar.update(task, completed=len(seeds))
     meta = {"task": "hexapod", **ctl.meta(), "config": cfg.source, "seeds": seeds,
             "generations_counted": "ground + air generations per run"}
-    report.write(out, results, title=f"hexapod {ctl.name}", meta=meta)
+    report.write(out, results, title=f"hexapod {ctl.name}", meta=meta, plots=not args.no_plots)
     best = min(results.runs, key=lambda r: (not r.solved, r.best_fitness))
     save_genome(out / "best_genome.json", combined_spec(ctl), best.best_genome, {**meta, "seed": best.seed})
     s = results.summary
@@ -158,7 +158,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     sub-parser groups; every task module adds its own ``<verb> <task>`` parser.
     """
     from .backends import BACKENDS, BUSES
-    from .cli import _seed, positive
+    from .cli import _seed, no_plots_option, positive
 
     e = groups["evolve"].add_parser("hexapod", help="hexapod gait: ground and air phases (thesis 4.1)")
     e.add_argument("--controller", required=True, choices=("vpld", "ann"))
@@ -175,6 +175,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--backend", default="soft", choices=BACKENDS,
                    help="VPLD units on the software VPLD (soft) or on the co-simulated EHW through its bus (ehw-sim)")
     e.add_argument("--bus", default="axi", choices=BUSES, help="bus of --backend ehw-sim")
+    no_plots_option(e)
     e.set_defaults(func=cmd_evolve)
 
     v = groups["validate"].add_parser("hexapod", help="run an evolved gait in the PyBullet full robot")

@@ -36,6 +36,17 @@ def _population(text: str) -> int:
     return v
 
 
+def _ann_outputs(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if not (v == 1 or (v > 0 and v % 3 == 0)):
+        raise argparse.ArgumentTypeError(f"--ann-outputs = {text!r}: expected 1 or 3 (1 or a multiple of 3: the "
+                                         "outputs are averaged)")
+    return v
+
+
 def _progress():
     from rich.progress import (
         BarColumn,
@@ -138,7 +149,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     from .backends import open_evaluator
     from .cli import _console
     from .cli_evolve import _out_dir
-    from .tasks.melanoma.classifiers import make_classifier
+    from .tasks.melanoma.classifiers import ANN_OPTIONS, make_classifier
     from .tasks.melanoma.config import load_config
     from .tasks.melanoma.evolution import evolve_runs
     from .tasks.melanoma.plots import LABELS, write_results
@@ -151,7 +162,13 @@ def cmd_evolve(args: argparse.Namespace) -> int:
                         expected="soft with --controller ann (the ANN is not a VPLD)")
     if args.arch is not None and len(kinds) != 1:
         raise VpldError(field="--arch", value=args.arch, expected="one --controller with --arch")
-    clfs = {k: make_classifier(k, cfg, args.arch) for k in kinds}
+    # appendix A.4's ANN variants; None keeps task.toml [ann]
+    ann_opts = {"hidden": args.hidden, "outputs": args.ann_outputs, "activation": args.activation}
+    if "ann" not in kinds:
+        for key, v in ann_opts.items():
+            if v is not None:
+                raise VpldError(field=ANN_OPTIONS[key], value=v, expected="only with --controller ann")
+    clfs = {k: make_classifier(k, cfg, args.arch, **(ann_opts if k == "ann" else {})) for k in kinds}
     data, _ = load_data(args, cfg)
     gens = args.generations if args.generations is not None else cfg.generations
     pop = args.population if args.population is not None else cfg.population
@@ -175,7 +192,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     meta = {"backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None, "seeds": seeds,
             "features": str(args.features) if args.features else None, "synthetic_images": args.synthetic,
             "config": cfg.source, **{f"data_{k}": v for k, v in data.meta.items()}}
-    write_results(out, results, clfs, meta, data.synthetic)
+    write_results(out, results, clfs, meta, data.synthetic, plots=not args.no_plots)
     con = _console()
     tag = "SYNTHETIC data: " if data.synthetic else ""
     for kind, res in results.items():
@@ -221,7 +238,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def add_commands(groups: dict, arch_help: str) -> None:
-    from .cli import _Parser, _seed, positive
+    from .cli import _Parser, _seed, no_plots_option, positive
+    from .tasks.melanoma.config import ANN_ACTIVATIONS
 
     f = groups["top"].add_parser("features", help="extract classifier features from images (melanoma: PH2)")
     fsub = f.add_subparsers(dest="features_task", required=True, metavar="TASK", parser_class=_Parser)
@@ -255,8 +273,20 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--population", type=_population, default=None, help="population size (default 100)")
     e.add_argument("--backend", choices=_BACKENDS, default="soft", help="VPLD evaluator (ehw-sim: simulated hardware)")
     e.add_argument("--bus", choices=_BUSES, default="axi", help="bus of the ehw-sim backend")
-    e.add_argument("--arch", default=None, help="another VPLD architecture: " + arch_help)
+    e.add_argument("--arch", default=None,
+                   help="another VPLD architecture, e.g. a derived 16-1 / 16-3 / 16-9 D-VPLD (1 or a multiple of 3 "
+                        "outputs) or 16-1 / 16-3 F-VPLD, FE table logic21 / logic31 or arith21-sigmoid / "
+                        "arith21-clamp2 (thesis 6.4): " + arch_help)
+    e.add_argument("--hidden", type=positive("--hidden"), default=None, metavar="N",
+                   help="ANN hidden neurons (default task.toml [ann] hidden = 16; --controller ann only)")
+    e.add_argument("--ann-outputs", type=_ann_outputs, default=None, metavar="1|3",
+                   help="ANN output neurons, averaged (default 3: 16-16-3; 1: 16-16-1, appendix A.4; "
+                        "--controller ann only)")
+    e.add_argument("--activation", choices=ANN_ACTIVATIONS, default=None,
+                   help="ANN activation in both layers (default tanh; appendix A.4 also sigmoid; --controller ann "
+                        "only)")
     e.add_argument("--config", default=None, help="task config TOML")
+    no_plots_option(e)
     e.set_defaults(func=cmd_evolve)
 
     b = groups["bench"].add_parser("melanoma", help="1000-generation runs and feature extraction speed")

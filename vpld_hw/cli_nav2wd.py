@@ -113,7 +113,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
                               progress=progress, checkpoint_dir=ckpt, every=args.checkpoint_every or 10)
         best = max(results.runs, key=lambda r: r.best_fitness)
         plots = {}
-        for where, arena in (("evolve", a_ev), ("test", a_te)):
+        for where, arena in () if args.no_plots else (("evolve", a_ev), ("test", a_te)):
             plots[where] = (arena, score_genome(ctl, arena, best.best_genome, noise_seed=cfg.validate_noise_seed,
                                                 ev=ev, record=True))
     meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None,
@@ -124,7 +124,8 @@ def cmd_evolve(args: argparse.Namespace) -> int:
         for where, (arena, (bd, states)) in plots.items():
             plot_trajectories(tmp / f"trajectories_{where}.png", arena, states, f"{ctl.name}, best run (seed {best.seed})",
                               bd["fitness"])
-        report.write(tmp, results, title=f"nav2wd {ctl.name}", meta=meta, fitness_label="best fitness (eq. 4.52 / 4.58)")
+        report.write(tmp, results, title=f"nav2wd {ctl.name}", meta=meta, fitness_label="best fitness (eq. 4.52 / 4.58)",
+                     plots=not args.no_plots)
     s = results.summary
     from .cli import _console
 
@@ -289,7 +290,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def add_commands(groups: dict, arch_help: str) -> None:
     from .backends import BACKENDS, BUSES
-    from .cli import _seed, positive
+    from .cli import _seed, no_plots_option, positive
     from .cli_evolve import _hidden
 
     def common(p, what: str) -> None:
@@ -326,6 +327,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
                    help="checkpoint every K generations into OUT/checkpoints (a rerun with the same arguments resumes)")
     common(e, "evolve")
+    no_plots_option(e)
     e.set_defaults(func=cmd_evolve)
 
     v = groups["validate"].add_parser("nav2wd", help="score an evolved 2WD controller in the evolve or test arena")

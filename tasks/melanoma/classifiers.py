@@ -1,16 +1,22 @@
-"""The three melanoma classifiers of sections 5.2.2-5.2.4 and their genomes.
+"""The three melanoma classifiers of sections 5.2.2-5.2.4, their chapter-6 / appendix-A.4 variants, genomes.
 
-* D-VPLD 16-9, FE table ``logic21``: each of the 16 features as an 8-bit
-  thermometer code (table 5-8, 128 inputs); the 9 outputs grouped 3 x 3, each
-  group summed (0..3) and the three sums averaged (Fig. 5-17): output 0..3.
-* F-VPLD 16-3, FE table ``arith21-sigmoid``: the 16 features as they are; the
-  mean of the 3 outputs (Fig. 5-19).
-* ANN 16-16-3, tanh in both layers: the mean of the 3 outputs.
+* D-VPLD 16-s, s = 1, 3 or 9 (section 6.4.1), FE table ``logic21`` (LUT-A,
+  table 6-28; the default) or ``logic31`` (LUT-B, table 6-29): each of the 16
+  features as an 8-bit thermometer code (table 5-8, 128 inputs). The outputs
+  are grouped in threes, each group summed (0..3), and the sums averaged over
+  the groups: 16-9 the mean of 3 sums (Fig. 6-16, 5-17), 16-3 the sum of the
+  3 bits (Fig. 6-17), both 0..3; 16-1 the bit itself (0 or 1).
+* F-VPLD 16-s, s = 1 or 3 (section 6.4.3), FE table ``arith21-sigmoid`` (LUT-B,
+  table 6-36; the default) or ``arith21-clamp2`` (LUT-A, table 6-35, eq. 6.1):
+  the 16 features as they are; the mean of the outputs (Fig. 6-21).
+* ANN 16-h-s, s = 1 or 3 (appendix A.4), tanh (default) or sigmoid in both
+  layers: the mean of the outputs. Default 16-16-3 tanh (section 5.2.4).
 
-Malignant when the output is above the threshold (0.5; task.toml [classify]).
-Fitness is the training accuracy (eq. 5.21). Crossover (section 4.2.1, used
-again in 5.2.2-5.2.4): the two-part crossover per FAB (mux genes cut, FE gene
-from either parent) and per neuron (weights cut, bias from either parent).
+Malignant when the output is above the threshold (task.toml [classify]; the
+F-VPLD's by its table's output function). Fitness is the training accuracy
+(eq. 5.21). Crossover (section 4.2.1, used again in 5.2.2-5.2.4): the
+two-part crossover per FAB (mux genes cut, FE gene from either parent) and
+per neuron (weights cut, bias from either parent).
 
 ``outputs(ev, flat, x)`` is the plain path through any Evaluator backend;
 vpld_hw.tasks.melanoma.fastfit holds the fused ``soft`` path tested equal to it.
@@ -27,18 +33,29 @@ from ...evolve import GenomeSpec
 from .config import MelanomaConfig
 
 __all__ = [
+    "ANN_OPTIONS",
     "CONTROLLERS",
     "THERMOMETER_BITS",
     "ANNClassifier",
     "VPLDClassifier",
     "confusion",
     "make_classifier",
+    "output_groups",
     "thermometer",
 ]
 
 CONTROLLERS = ("dvpld", "fvpld", "ann")
 THERMOMETER_BITS = 8
 ARCHS = {"dvpld": "melanoma-d-16-9", "fvpld": "melanoma-f-16-3"}
+# The ANN's variants (appendix A.4): task.toml [ann] key -> the `vpld-hw evolve melanoma` option setting it.
+ANN_OPTIONS = {"hidden": "--hidden", "outputs": "--ann-outputs", "activation": "--activation"}
+
+
+def output_groups(n_outputs: int) -> int | None:
+    """How many groups of three the outputs form (one output: a group of its own); None when neither."""
+    if n_outputs == 1:
+        return 1
+    return n_outputs // 3 if n_outputs > 0 and n_outputs % 3 == 0 else None
 
 
 def thermometer(x: np.ndarray, bits: int = THERMOMETER_BITS) -> np.ndarray:
@@ -70,14 +87,17 @@ class VPLDClassifier:
         a = arch if isinstance(arch, Architecture) else resolve(arch or ARCHS[kind])
         digital = kind == "dvpld"
         want_inputs = 16 * THERMOMETER_BITS if digital else 16
-        if a.datatype != ("digital" if digital else "float") or a.inputs != want_inputs or a.outputs % 3:
+        groups = output_groups(a.outputs)
+        if a.datatype != ("digital" if digital else "float") or a.inputs != want_inputs or groups is None:
             raise VpldError(source=a.source, field="architecture", value=a.name,
-                            expected=f"a {'digital' if digital else 'float'} VPLD with {want_inputs} inputs and a "
-                                     "multiple of 3 outputs")
+                            expected=f"a {'digital' if digital else 'float'} VPLD with {want_inputs} inputs and 1 "
+                                     "or a multiple of 3 outputs (e.g. 16-1, 16-3, 16-9)")
         self.kind = kind
         self.arch = a
         self.cfg = cfg
-        self.threshold = cfg.dvpld_threshold if digital else cfg.threshold
+        # D-VPLD: the sum of the group sums is divided by the number of groups (16-9: 3.0, 16-3 and 16-1: 1.0)
+        self.groups = groups
+        self.threshold = cfg.dvpld_threshold if digital else cfg.fvpld_threshold.get(a.table.output, cfg.threshold)
         self.spec = GenomeSpec.for_vpld(a, "vpld", crossover="fab-two-part")
 
     @property
@@ -94,14 +114,14 @@ class VPLDClassifier:
         """[P, n_genes] genomes, encoded inputs -> the classifier output [P, N] (one Evaluator call)."""
         y = np.asarray(ev.evaluate(self.configs(flat), x_enc))
         if self.kind == "dvpld":
-            # groups of three summed (0..3), then the mean of the sums: total / 3 (Fig. 5-17)
-            return y.astype(np.int64).sum(axis=-1) / 3.0
+            # groups of three summed (0..3), then the mean of the sums: total / groups (Fig. 6-16, 6-17)
+            return y.astype(np.int64).sum(axis=-1) / float(self.groups)
         return _mean3(y)
 
     def meta(self) -> dict:
         return {"controller": self.kind, "arch": self.arch.name, "arch_hash": self.arch.hash,
-                "cbs_bits": self.arch.cbs_bits, "search_space_log10": self.spec.search_space_log10,
-                "threshold": self.threshold}
+                "fe_table": self.arch.table.name, "outputs": self.arch.outputs, "cbs_bits": self.arch.cbs_bits,
+                "search_space_log10": self.spec.search_space_log10, "threshold": self.threshold}
 
 
 def _mean3(y: np.ndarray) -> np.ndarray:
@@ -114,13 +134,14 @@ def _mean3(y: np.ndarray) -> np.ndarray:
 
 
 class ANNClassifier:
-    """ANN 16-16-3 with tanh (section 5.2.4)."""
+    """ANN 16-h-s, one activation in both layers (task.toml [ann]; default 16-16-3 tanh, section 5.2.4)."""
 
     kind = "ann"
 
     def __init__(self, cfg: MelanomaConfig) -> None:
         self.cfg = cfg
-        self.net = ANN(16, (cfg.hidden, 3), "tanh", name="ann")
+        self.activation = cfg.activation
+        self.net = ANN(16, (cfg.hidden, cfg.outputs), cfg.activation, name="ann")
         self.threshold = cfg.threshold
         self.spec = self.net.spec(crossover="fab-two-part")
         self.arch = None
@@ -137,15 +158,31 @@ class ANNClassifier:
         return _mean3(y)
 
     def meta(self) -> dict:
-        return {"controller": "ann", "ann": str(self.net), "search_space_log10": self.spec.search_space_log10,
-                "threshold": self.threshold}
+        return {"controller": "ann", "ann": str(self.net), "activation": self.activation,
+                "search_space_log10": self.spec.search_space_log10, "threshold": self.threshold}
 
 
-def make_classifier(kind: str, cfg: MelanomaConfig, arch: str | None = None):
+def make_classifier(kind: str, cfg: MelanomaConfig, arch: str | None = None, **ann):
+    """The classifier ``kind``; ``ann`` overrides task.toml [ann] (hidden, outputs, activation; None: keep)."""
+    given = {k: v for k, v in ann.items() if v is not None}
+    for k in given:
+        if k not in ANN_OPTIONS:
+            raise TypeError(f"make_classifier() got an unexpected keyword argument {k!r}")
     if kind in ARCHS:
+        if given:
+            k = next(iter(given))
+            raise VpldError(field=ANN_OPTIONS[k], value=given[k], expected="only with --controller ann")
         return VPLDClassifier(kind, cfg, arch)
     if kind == "ann":
         if arch is not None:
             raise VpldError(field="--arch", value=arch, expected="no --arch with --controller ann")
+        if given:
+            try:
+                cfg = cfg.with_values(**given)
+            except VpldError as err:
+                k = next((k for k in given if err.field == f"ann.{k}"), None)
+                if k is None:
+                    raise
+                raise VpldError(field=ANN_OPTIONS[k], value=given[k], expected=err.expected) from None
         return ANNClassifier(cfg)
     raise VpldError(field="--controller", value=kind, expected=" | ".join(CONTROLLERS))

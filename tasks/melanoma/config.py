@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ...errors import VpldError
+from ...fe import OUTPUT_FUNCTIONS
 
-__all__ = ["DEFAULT_CONFIG_PATH", "EXTRACTOR_CODE_VERSION", "MelanomaConfig", "load_config"]
+__all__ = ["ANN_ACTIVATIONS", "DEFAULT_CONFIG_PATH", "EXTRACTOR_CODE_VERSION", "MelanomaConfig", "load_config"]
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("task.toml")
 
@@ -31,10 +33,12 @@ _SECTIONS = {
     "features": {"glcm_distance": int, "glcm_angle": float, "glcm_levels": int, "colour_presence_percent": float},
     "augment": {"scale_range": list},
     "data": {"train_fraction": float, "normalise": str},
-    "classify": {"threshold": float, "dvpld_threshold": float},
+    "classify": {"threshold": float, "dvpld_threshold": float, "fvpld_threshold": dict},
     "ga": {"population": int, "mutation_rate": float, "generations": int},
-    "ann": {"hidden": int},
+    "ann": {"hidden": int, "outputs": int, "activation": str},
 }
+# The activations appendix A.4 evaluates in both ANN layers (the fused path bounds exactly these).
+ANN_ACTIVATIONS = ("tanh", "sigmoid")
 _EXTRACTOR_SECTIONS = ("preprocess", "segment", "features", "augment")
 
 
@@ -93,7 +97,7 @@ def _validate(raw: dict, src: str) -> dict:
                                              "median_kernel")]
     positive += [("segment", "kmeans_clusters"), ("segment", "kmeans_iterations"), ("segment", "kmeans_attempts"),
                  ("features", "glcm_distance"), ("features", "glcm_levels"), ("ga", "population"),
-                 ("ga", "generations"), ("ann", "hidden")]
+                 ("ga", "generations"), ("ann", "hidden"), ("ann", "outputs")]
     for sec, key in positive:
         if out[sec][key] <= 0:
             raise VpldError(source=src, field=f"{sec}.{key}", value=out[sec][key], expected="a positive number")
@@ -110,6 +114,20 @@ def _validate(raw: dict, src: str) -> dict:
     if len(sr) != 2 or not all(isinstance(v, (int, float)) for v in sr) or not 0 < sr[0] <= sr[1]:
         raise VpldError(source=src, field="augment.scale_range", value=sr, expected="[low, high] with 0 < low <= high")
     out["augment"]["scale_range"] = [float(v) for v in sr]
+    ft = out["classify"]["fvpld_threshold"]
+    for f, v in ft.items():
+        if f not in OUTPUT_FUNCTIONS or f == "none":
+            raise VpldError(source=src, field=f"classify.fvpld_threshold.{f}", value=v,
+                            expected="an FE output function: " + ", ".join(k for k in OUTPUT_FUNCTIONS if k != "none"))
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise VpldError(source=src, field=f"classify.fvpld_threshold.{f}", value=v, expected="a number")
+    out["classify"]["fvpld_threshold"] = {f: float(v) for f, v in ft.items()}
+    n_out = out["ann"]["outputs"]
+    if not (n_out == 1 or n_out % 3 == 0):  # grouped in threes, then the groups averaged (or one output as is)
+        raise VpldError(source=src, field="ann.outputs", value=n_out, expected="1 or a multiple of 3 (1, 3, ...)")
+    if out["ann"]["activation"] not in ANN_ACTIVATIONS:
+        raise VpldError(source=src, field="ann.activation", value=out["ann"]["activation"],
+                        expected=" | ".join(ANN_ACTIVATIONS))
     if not 0.0 <= out["ga"]["mutation_rate"] <= 1.0:
         raise VpldError(source=src, field="ga.mutation_rate", value=out["ga"]["mutation_rate"], expected="in [0, 1]")
     return out

@@ -4,16 +4,18 @@
 ``soft`` backend it uses a fused path, tested bit-identical to the plain one
 (``classifier.outputs`` through the Evaluator):
 
-* D-VPLD: the packed 64-samples-per-word outputs are counted in one numba pass
-  (never unpacked);
+* D-VPLD (1, 3, 9, ... outputs): the packed 64-samples-per-word outputs are
+  counted in one numba pass (never unpacked), divided by the number of groups;
 * F-VPLD and ANN: a first-layer unit (FAB or hidden neuron) depends only on its
   own genes, and after crossover and 0.5 % mutation most of a child's units
   are copies of its parents'. :class:`UnitCache` keeps each unit's outputs on
   the training set keyed by its genes, so only new units are computed; the
   second layer is evaluated from the cached outputs. The F-VPLD computes both
   layers with the software VPLD's own generated kernels (re-targeted at the
-  cached rows), the ANN with kernels doing exactly the ANN's float operations
-  in the ANN's order.
+  cached rows, any output function and 1 or 3 outputs), the ANN with kernels
+  doing exactly the ANN's float operations in the ANN's order, deciding most
+  samples from bounds of its activation (tanh or sigmoid in both layers; any
+  other ANN falls back to the plain path).
 """
 
 from __future__ import annotations
@@ -24,12 +26,14 @@ import numpy as np
 from numba import njit, types
 from numba.typed import Dict
 
-from ...ann import tanh
+from ...ann import ACTIVATIONS, activate
 from ...soft import pack_samples
 from ...soft.codegen import kernel_module
 from .classifiers import ANNClassifier
 
 __all__ = ["Scorer", "UnitCache"]
+
+_TANH = ACTIVATIONS.index("tanh")
 
 
 class UnitCache:
@@ -170,8 +174,8 @@ def _cache_insert(rows, h, misses, table, stored, key, age, keep, slots, new):
 
 
 @njit(cache=True, nogil=True)
-def _dvpld_correct(words, n, labels, threshold):
-    """Per configuration: how many of the n samples are classified right (total / 3 > threshold)."""
+def _dvpld_correct(words, n, labels, threshold, groups):
+    """Per configuration: how many of the n samples are classified right (total / groups > threshold)."""
     P, m, _ = words.shape
     out = np.zeros(P, dtype=np.int64)
     for p in range(P):
@@ -182,7 +186,7 @@ def _dvpld_correct(words, n, labels, threshold):
             total = 0
             for j in range(m):
                 total += np.int64((words[p, j, w] >> b) & np.uint64(1))
-            pred = 1 if total / 3.0 > threshold else 0
+            pred = 1 if total / groups > threshold else 0
             if pred == labels[i]:
                 c += 1
         out[p] = c
@@ -190,11 +194,11 @@ def _dvpld_correct(words, n, labels, threshold):
 
 
 @njit(cache=True, nogil=True)
-def _ann_hidden(w, xt, grid, out, rows_out):
+def _ann_hidden(w, xt, act, grid, out, rows_out):
     """Hidden neurons: w [M, m+1] (weights, bias) decoded, xt [m, S] -> out[rows_out[j]] [4 S]:
-    the sum b + sum w x (in order) | a lower and an upper bound of its tanh | NaN.
+    the sum b + sum w x (in order) | a lower and an upper bound of its activation | NaN.
 
-    The last quarter gets tanh(sum) only when a decision needs it (:func:`_exact_hidden`):
+    The last quarter gets act(sum) only when a decision needs it (:func:`_exact_hidden`):
     most samples of most genomes are classified from the bounds alone.
     """
     M = w.shape[0]
@@ -211,55 +215,58 @@ def _ann_hidden(w, xt, grid, out, rows_out):
         r = rows_out[j]
         for s in range(S):
             out[r, s] = acc[s]
-            out[r, S + s] = _tanh_lo(acc[s], grid)
-            out[r, 2 * S + s] = _tanh_hi(acc[s], grid)
+            out[r, S + s] = _act_lo(acc[s], grid, act)
+            out[r, 2 * S + s] = _act_hi(acc[s], grid)
             out[r, 3 * S + s] = np.nan
 
 
 @njit(cache=True, nogil=True)
-def _exact_hidden(h, row, s, S):
-    """tanh of hidden unit ``row`` on sample ``s``, computed once and kept in the cache row."""
+def _exact_hidden(h, row, s, S, act):
+    """act of hidden unit ``row`` on sample ``s``, computed once and kept in the cache row."""
     v = h[row, 3 * S + s]
     if math.isnan(v):
-        v = tanh(h[row, s])
+        v = activate(act, h[row, s])
         h[row, 3 * S + s] = v
     return v
 
 
-# tanh on a grid, for bounds that settle most decisions without a tanh (see _ann_output_correct)
+# The activation on a grid, for bounds that settle most decisions without computing it (see
+# _ann_output_correct). Both activations are increasing, with infimum -1 (tanh) or 0 (sigmoid) and
+# supremum 1; sigmoid(+-10) is 4.5e-5 from its limits, tanh(+-10) 4e-9.
 _GRID_LO, _GRID_STEP, _GRID_N = -10.0, 1.0 / 256.0, 5121
-# |computed - exact tanh| is a few ulp (vpld_hw.ann.tanh: <= 5 ulp, 5.6e-16); 1e-12 covers it for the grid and the value
-_TANH_MARGIN = 1e-12
+# |computed - exact| is a few ulp (vpld_hw.ann.tanh: <= 5 ulp, 5.6e-16; the sigmoid's 1 / (1 + exp(-x)) with
+# libm's exp: < 1e-15 absolute); 1e-12 covers it for the grid and the value
+_ACT_MARGIN = 1e-12
 
 
 @njit(cache=True, nogil=True)
-def _tanh_grid():
-    """[2, N]: tanh at the grid points minus the margin (lower bounds) and plus it (upper bounds)."""
+def _act_grid(act):
+    """[2, N]: ``ACTIVATIONS[act]`` at the grid points minus the margin (lower bounds) and plus it (upper)."""
     t = np.empty((2, _GRID_N))
     for k in range(_GRID_N):
-        v = tanh(_GRID_LO + k * _GRID_STEP)
-        t[0, k] = v - _TANH_MARGIN
-        t[1, k] = v + _TANH_MARGIN
+        v = activate(act, _GRID_LO + k * _GRID_STEP)
+        t[0, k] = v - _ACT_MARGIN
+        t[1, k] = v + _ACT_MARGIN
     return t
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _tanh_lo(a, grid):
-    """A lower bound of the computed tanh(a): the grid point at least one cell below a (or -1).
+def _act_lo(a, grid, act):
+    """A lower bound of the computed act(a): the grid point at least one cell below a (or the infimum).
 
     f is a's position in cells; float rounding can put it a fraction of a cell off,
     so the point one cell further down is taken. For f >= 1, int(f) = floor(f).
     """
     f = (a - _GRID_LO) * (1.0 / _GRID_STEP)  # a power of two: the same rounding as the division
     if f < 1.0:
-        return -1.0
+        return -1.0 if act == _TANH else 0.0
     K = grid.shape[1] - 1
     return grid[0, K] if f > K else grid[0, int(f) - 1]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _tanh_hi(a, grid):
-    """An upper bound of the computed tanh(a): the grid point at least one cell above a (or 1)."""
+def _act_hi(a, grid):
+    """An upper bound of the computed act(a): the grid point at least one cell above a (or 1)."""
     f = (a - _GRID_LO) * (1.0 / _GRID_STEP)
     K = grid.shape[1] - 1
     if f >= K - 1:
@@ -268,52 +275,53 @@ def _tanh_hi(a, grid):
 
 
 @njit(cache=True, nogil=True)
-def _tanh_bounds(a, grid):
-    """(lo, hi) with lo <= tanh(a) <= hi for the computed tanh (a few ulp from the exact one)."""
-    return _tanh_lo(a, grid), _tanh_hi(a, grid)
+def _act_bounds(a, grid, act):
+    """(lo, hi) with lo <= act(a) <= hi for the computed activation (a few ulp from the exact one)."""
+    return _act_lo(a, grid, act), _act_hi(a, grid)
 
 
 @njit(cache=True, nogil=True)
-def _ann_output_mean(w2, h, slots, out):
-    """Output neurons of every genome on the cached hidden rows, then ((o0 + o1) + o2) / 3.
+def _ann_output_mean(w2, h, slots, act, out):
+    """Output neurons of every genome on the cached hidden rows, then the mean ((o0 + o1) + o2) / 3.
 
     Per sample the same operations in the same order as the ANN (bias, then
-    w_j h_j for j = 0, 1, ...), with h_j = tanh of the hidden sum (:func:`_exact_hidden`).
+    w_j h_j for j = 0, 1, ...), with h_j = act of the hidden sum (:func:`_exact_hidden`).
     """
     P, n_out, k = w2.shape
     m = k - 1
     S = h.shape[1] // 4
     for p in range(P):
         for s in range(S):
-            out[p, s] = _exact_output(w2, h, slots, p, s, S, n_out, m)
+            out[p, s] = _exact_output(w2, h, slots, p, s, S, n_out, m, act)
 
 
 @njit(cache=True, nogil=True)
-def _exact_output(w2, h, slots, p, s, S, n_out, m):
-    """Genome p's output on sample s, exactly as vpld_hw.ann + ((o0 + o1) + o2) / 3."""
+def _exact_output(w2, h, slots, p, s, S, n_out, m, act):
+    """Genome p's output on sample s, exactly as vpld_hw.ann + the mean ((o0 + o1) + o2) / 3 (o0 / 1 for one)."""
     v = 0.0
     for q in range(n_out):
         acc = w2[p, q, m]
         for j in range(m):
-            acc += w2[p, q, j] * _exact_hidden(h, slots[p, j], s, S)
-        t = tanh(acc)
+            acc += w2[p, q, j] * _exact_hidden(h, slots[p, j], s, S, act)
+        t = activate(act, acc)
         v = t if q == 0 else v + t
     return v / float(n_out)
 
 
 @njit(cache=True, nogil=True)
-def _ann_output_correct(w2, h, slots, labels, threshold, grid, lo_acc, hi_acc):
+def _ann_output_correct(w2, h, slots, labels, threshold, act, grid, lo_acc, hi_acc):
     """Per genome: how many samples are classified right, by the exact outputs of :func:`_ann_output_mean`.
 
     The decision ``((t0 + t1) + t2) / 3 > threshold`` is taken from bounds when
     they settle it. Each output sum is bounded by the same sum over the hidden
     bounds (lower bound where the weight is >= 0, upper where it is < 0, or the
     other way round): rounded * and + are monotone, so the exact sum lies between.
-    tanh is increasing and the computed tanh is within a few ulp of it (the grid
-    bounds carry a margin), and rounded +, / are monotone, so the sum and division
-    of the t_q's bounds bound the exact output. Only samples whose bounds straddle
-    the threshold get computed exactly (:func:`_exact_output`, which fills in the
-    hidden tanh it needs). The count is that of the exact outputs, bit for bit.
+    The activation (tanh or sigmoid) is increasing and its computed value within a
+    few ulp of it (the grid bounds carry a margin), and rounded +, / are monotone,
+    so the sum and division of the t_q's bounds bound the exact output. Only samples
+    whose bounds straddle the threshold get computed exactly (:func:`_exact_output`,
+    which fills in the hidden values it needs). The count is that of the exact
+    outputs, bit for bit.
     """
     P, n_out, k = w2.shape
     m = k - 1
@@ -338,19 +346,19 @@ def _ann_output_correct(w2, h, slots, labels, threshold, grid, lo_acc, hi_acc):
                         hi_acc[q, s] += wj * h[row, S + s]
         c = 0
         for s in range(S):
-            hi = _tanh_hi(hi_acc[0, s], grid)
+            hi = _act_hi(hi_acc[0, s], grid)
             for q in range(1, n_out):
-                hi = hi + _tanh_hi(hi_acc[q, s], grid)
+                hi = hi + _act_hi(hi_acc[q, s], grid)
             if hi / float(n_out) <= threshold:
                 pred = 0
             else:
-                lo = _tanh_lo(lo_acc[0, s], grid)
+                lo = _act_lo(lo_acc[0, s], grid, act)
                 for q in range(1, n_out):
-                    lo = lo + _tanh_lo(lo_acc[q, s], grid)
+                    lo = lo + _act_lo(lo_acc[q, s], grid, act)
                 if lo / float(n_out) > threshold:
                     pred = 1
                 else:
-                    pred = 1 if _exact_output(w2, h, slots, p, s, S, n_out, m) > threshold else 0
+                    pred = 1 if _exact_output(w2, h, slots, p, s, S, n_out, m, act) > threshold else 0
             if pred == labels[s]:
                 c += 1
         correct[p] = c
@@ -403,15 +411,21 @@ class Scorer:
             self._h = clf.net.layers[0]
             self._k1 = (m + 1) * self._h
 
-            grid = self._grid = _tanh_grid()
+            # one activation in both layers (the melanoma ANNs of section 5.2.4 and appendix A.4)
+            acts = set(clf.net.activations)
+            if len(acts) != 1 or not acts <= {"tanh", "sigmoid"}:
+                self.fused = False  # the bounds hold for these two increasing functions only
+                return
+            act = self._act = ACTIVATIONS.index(clf.net.activations[0])
+            grid = self._grid = _act_grid(act)
 
             def hidden(rows: np.ndarray) -> np.ndarray:
                 out = np.empty((rows.shape[0], 4 * xt.shape[1]))
-                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, grid, out, np.arange(rows.shape[0]))
+                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, act, grid, out, np.arange(rows.shape[0]))
                 return out
 
             def fill(rows: np.ndarray, vals: np.ndarray, slots: np.ndarray) -> None:
-                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, grid, vals, slots)
+                _ann_hidden((rows.astype(np.float64) - 100) / 100.0, xt, act, grid, vals, slots)
 
             self.cache = UnitCache(hidden, 4 * self.n, m + 1, fill=fill)
         elif clf.kind == "dvpld":
@@ -451,7 +465,7 @@ class Scorer:
         if isinstance(clf, ANNClassifier):
             vals, slots, w2 = self._ann_parts(flat)
             scores = np.empty((P, self.n))
-            _ann_output_mean(w2, vals, slots, scores)
+            _ann_output_mean(w2, vals, slots, self._act, scores)
             return scores
         cfg = clf.configs(flat)
         l1 = self._l1
@@ -472,11 +486,12 @@ class Scorer:
         clf = self.clf
         thr = float(clf.threshold)
         if clf.kind == "dvpld":
-            return _dvpld_correct(self.ev.evaluate_words(clf.configs(flat), self._xr), self.n, self.y, thr)
+            return _dvpld_correct(self.ev.evaluate_words(clf.configs(flat), self._xr), self.n, self.y, thr,
+                                  float(clf.groups))
         if isinstance(clf, ANNClassifier):
             vals, slots, w2 = self._ann_parts(flat)
             lo, hi = np.empty((w2.shape[1], self.n)), np.empty((w2.shape[1], self.n))
-            return _ann_output_correct(w2, vals, slots, self.y, thr, self._grid, lo, hi)
+            return _ann_output_correct(w2, vals, slots, self.y, thr, self._act, self._grid, lo, hi)
         return _correct(self.scores_fused(flat), self.y, thr)
 
     # ---------------------------------------------------------------- API

@@ -103,8 +103,10 @@ def _plot_confusion(path: Path, results: dict, tag: str) -> None:
     fig.savefig(path, format="png")
 
 
-def write_results(out: Path, results: dict, classifiers: dict, meta: dict, synthetic: bool) -> list[Path]:
-    """All files into a temporary directory beside ``out``, then moved in (no partial output)."""
+def write_results(out: Path, results: dict, classifiers: dict, meta: dict, synthetic: bool,
+                  plots: bool = True) -> list[Path]:
+    """All files into a temporary directory beside ``out``, then moved in (no partial output);
+    ``plots=False``: the JSON files only."""
     tag = "SYNTHETIC data - " if synthetic else ""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -115,15 +117,17 @@ def write_results(out: Path, results: dict, classifiers: dict, meta: dict, synth
             sub = tmp if len(results) == 1 else tmp / kind
             clf = classifiers[kind]
             m = {"task": "melanoma", "data": "SYNTHETIC" if synthetic else "PH2", **clf.meta(), **meta}
-            report.write(sub, res, title=f"{tag}melanoma {LABELS[kind]}", meta=m, fitness_label="training accuracy")
+            report.write(sub, res, title=f"{tag}melanoma {LABELS[kind]}", meta=m, fitness_label="training accuracy",
+                         plots=plots)
             best = max(res.runs, key=lambda r: (r.train_accuracy, r.test_accuracy))
             save_genome(sub / "best_genome.json", clf.spec, best.best_genome, {**m, "seed": best.seed})
-            names += [sub.relative_to(tmp) / n for n in (*report.FILES, "best_genome.json")] if sub != tmp else \
-                [Path(n) for n in (*report.FILES, "best_genome.json")]
-        _plot_accuracy(tmp / "accuracy.png", results, tag)
-        _plot_violins(tmp / "violins.png", results, tag)
-        _plot_confusion(tmp / "confusion.png", results, tag)
-        names += [Path("accuracy.png"), Path("violins.png"), Path("confusion.png")]
+            files = (*(report.FILES if plots else report.FILES[:1]), "best_genome.json")
+            names += [sub.relative_to(tmp) / n for n in files]
+        if plots:
+            _plot_accuracy(tmp / "accuracy.png", results, tag)
+            _plot_violins(tmp / "violins.png", results, tag)
+            _plot_confusion(tmp / "confusion.png", results, tag)
+            names += [Path("accuracy.png"), Path("violins.png"), Path("confusion.png")]
         out.mkdir(exist_ok=True)
         for n in names:
             (out / n).parent.mkdir(parents=True, exist_ok=True)

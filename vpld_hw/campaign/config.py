@@ -63,7 +63,7 @@ _GRID = {"group", "task", "controller", "arch", "options", "sweep", "seeds", "no
          "fe_table", "datatype", "muxes"}
 _ARCH_AXES = ("layers", "fe_table", "datatype", "muxes")  # the [vpld] keys a sweep may change
 # the runner adds these itself (one run per seed, into its own directory)
-_RESERVED = {"runs", "seed", "out", "checkpoint_every"}
+_RESERVED = {"runs", "seed", "out", "checkpoint_every", "no_plots"}
 # tasks whose evolve command resumes from --checkpoint-every checkpoints
 CHECKPOINTING = {"hexapod", "nav2wd", "charrec"}
 

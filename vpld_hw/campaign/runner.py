@@ -122,7 +122,8 @@ def execute(job: dict) -> dict:
         fh.write(json.dumps(me) + "\n")
     n_starts = len(starts.read_text(encoding="utf-8").splitlines())
     out = work / "out"
-    argv = [*cell["argv"], "--runs", "1", "--seed", str(seed), "--out", str(out)]
+    # no per-run PNGs: the report draws every figure from the records (saves ~1 s a run)
+    argv = [*cell["argv"], "--runs", "1", "--seed", str(seed), "--out", str(out), "--no-plots"]
     if cell.get("arch_file"):  # a derived architecture: the campaign directory's copy
         argv[argv.index("--arch") + 1] = str(Path(job["dir"]) / cell["arch_file"])
     if cell["task"] in CHECKPOINTING:

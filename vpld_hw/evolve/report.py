@@ -129,8 +129,10 @@ def write(
     title: str = "",
     meta: Mapping[str, Any] | None = None,
     fitness_label: str = "best fitness",
+    plots: bool = True,
 ) -> Path:
-    """Write ``results.json``, ``fitness.png`` and ``violin.png`` into ``out_dir`` (all or nothing).
+    """Write ``results.json``, ``fitness.png`` and ``violin.png`` into ``out_dir`` (all or nothing;
+    ``plots=False``: results.json alone).
 
     ``results`` is a :class:`~vpld_hw.evolve.RunsResult`. ``out_dir`` may exist
     (other files in it are left alone; these three are replaced).
@@ -145,12 +147,13 @@ def write(
     try:
         data = results_json(results, title=title, meta=meta)
         (tmp / "results.json").write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-        _plot_fitness(tmp / "fitness.png", results.runs, title, fitness_label)
-        _plot_violins(tmp / "violin.png", results.runs, title)
+        if plots:
+            _plot_fitness(tmp / "fitness.png", results.runs, title, fitness_label)
+            _plot_violins(tmp / "violin.png", results.runs, title)
         if not out.exists():
             os.replace(tmp, out)
         else:
-            for name in FILES:
+            for name in FILES if plots else FILES[:1]:
                 os.replace(tmp / name, out / name)
             tmp.rmdir()
     except BaseException:
