@@ -392,3 +392,30 @@ def test_evolve_no_plots_writes_the_records_only(cli, tmp_path, argv):
             a, b = (json.loads((d / rel).read_text()) for d in (with_plots, without))
             assert [r["best_fitness_per_generation"] for r in a["runs"]] == \
                 [r["best_fitness_per_generation"] for r in b["runs"]]
+
+
+def test_a_worker_compiles_a_cell_once_outside_its_timed_runs(tmp_path):
+    """Each worker process runs a cell's command once for one generation, unrecorded, before its
+    first timed run of that cell (numba's first-call compile stays out of the runs' seconds)."""
+    from vpld_hw.campaign import runner
+
+    c = load_campaign(_write(tmp_path, "w.toml", 'name = "w"\nseeds = 2\n[[grid]]\ntask = "charrec"\n'
+                                                 'controller = "fvpld"\noptions = { generations = 4, noise_trials = 2 }\n'))
+    cell = c.cells[0]
+    job = {"dir": str(tmp_path / "d"), "cell": cell.to_json(), "checkpoint_every": 2, "threads": 1,
+           "config_hash": c.hash, "code": {}, "versions": {}}
+    runner._WARMED.discard(cell.key)
+    recs = [runner.execute({**job, "seed": s}) for s in (0, 1)]
+    logs = [(tmp_path / "d" / ".work" / cell.key / f"seed-{s}" / "log.txt").read_text() for s in (0, 1)]
+    assert [log.count("solved;") for log in logs] == [2, 1]  # warm-up + run, then the run alone
+    assert not any((tmp_path / "d" / ".work" / cell.key / f"seed-{s}" / "warm-up").exists() for s in (0, 1))
+    assert cell.key in runner._WARMED
+    # the warm-up leaves the record what the recorded command alone gives
+    for s, rec in zip((0, 1), recs):
+        assert "--generations 4" in rec["command"] and rec["results"]["runs"][0]["seed"] == s
+        out = tmp_path / f"again-{s}"
+        argv = shlex.split(rec["command"].removeprefix("vpld-hw "))
+        argv[argv.index("--out") + 1] = str(out)
+        assert main(argv) == 0
+        again = json.loads((out / "results.json").read_text())
+        assert again["runs"][0]["best_fitness_per_generation"] == rec["results"]["runs"][0]["best_fitness_per_generation"]

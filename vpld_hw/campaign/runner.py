@@ -106,6 +106,35 @@ def _work_dir(root: str | Path, key: str, seed: int) -> Path:
     return Path(root) / ".work" / key / f"seed-{seed}"
 
 
+# cells whose kernels this worker process has compiled (see _warm_up)
+_WARMED: set[str] = set()
+
+
+def _warm_up(argv: list[str], work: Path) -> None:
+    """Run the cell's command once for one generation into a scratch directory, untimed and unrecorded.
+
+    numba compiles a kernel at its first call in a process (tens of seconds on a fresh cache), which
+    would otherwise land in the GA seconds of the first run of each cell in each worker. A failure
+    here is left to the real run, which reports it.
+    """
+    from ..cli import main as cli_main
+
+    scratch = work / "warm-up"
+    a = list(argv)
+    a[a.index("--out") + 1] = str(scratch)
+    if "--checkpoint-every" in a:
+        i = a.index("--checkpoint-every")
+        del a[i:i + 2]
+    try:
+        with open(work / "log.txt", "a", encoding="utf-8") as log, \
+                contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            cli_main([*a, "--generations", "1"])
+    except Exception:  # noqa: BLE001 - the timed run meets the same error and records it
+        pass
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def execute(job: dict) -> dict:
     """Run one (cell, seed) in this process; return its record (the client writes it).
 
@@ -128,8 +157,8 @@ def execute(job: dict) -> dict:
         argv[argv.index("--arch") + 1] = str(Path(job["dir"]) / cell["arch_file"])
     if cell["task"] in CHECKPOINTING:
         argv += ["--checkpoint-every", str(job["checkpoint_every"])]
-    t0 = time.perf_counter()
     done = out / "results.json"
+    t0 = time.perf_counter()
     if not done.exists():  # else: finished before the campaign was interrupted, not yet recorded
         with contextlib.suppress(ImportError):
             import numba
@@ -137,6 +166,10 @@ def execute(job: dict) -> dict:
             # the pool stays at numba's size (NUMBA_NUM_THREADS must not change once launched:
             # numba re-reads it at every compile); the run uses this many of its threads
             numba.set_num_threads(max(1, min(int(job["threads"]), numba.config.NUMBA_NUM_THREADS)))
+        if cell["key"] not in _WARMED:
+            _warm_up(argv, work)
+            _WARMED.add(cell["key"])
+        t0 = time.perf_counter()
         with open(work / "log.txt", "a", encoding="utf-8") as log, \
                 contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
             rc = cli_main(argv)
