@@ -419,3 +419,22 @@ def test_a_worker_compiles_a_cell_once_outside_its_timed_runs(tmp_path):
         assert main(argv) == 0
         again = json.loads((out / "results.json").read_text())
         assert again["runs"][0]["best_fitness_per_generation"] == rec["results"]["runs"][0]["best_fitness_per_generation"]
+
+
+def test_cells_option_runs_only_the_chosen_cells(tmp_path, capsys):
+    cfg = _write(tmp_path, "c.toml", 'name = "c"\nseeds = 2\n[defaults]\ngenerations = 3\n'
+                                     '[[grid]]\ntask = "hexapod"\ncontroller = ["vpld", "ann"]\n')
+    out = tmp_path / "out"
+    bad = tmp_path / "bad"
+    assert main(["campaign", str(cfg), "--out", str(bad), "--cells", "*cnn*"]) == 2
+    assert "--cells" in capsys.readouterr().err and not bad.exists()
+    assert main(["campaign", str(cfg), "--out", str(out), "--cells", "hexapod ann*", "--threads-per-run", "1"]) == 0
+    c = load_campaign(cfg)
+    by = {cell.controller: cell for cell in c.cells}
+    assert sorted(p.name for p in (out / "runs" / by["ann"].key).iterdir()) == ["seed-0.json", "seed-1.json"]
+    assert not (out / "runs" / by["vpld"].key).exists()
+    # the rest of the campaign runs later into the same directory; the chosen cells' runs are kept
+    before = (out / "runs" / by["ann"].key / "seed-0.json").read_text()
+    assert main(["campaign", str(cfg), "--out", str(out), "--threads-per-run", "1"]) == 0
+    assert len(list((out / "runs" / by["vpld"].key).iterdir())) == 2
+    assert (out / "runs" / by["ann"].key / "seed-0.json").read_text() == before

@@ -64,14 +64,17 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                                       ["campaign", args.config, "--out", args.out])
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False) as bar:
-        task = bar.add_task(c.name, total=c.n_runs, info="")
+        from .campaign.runner import select_cells
+
+        chosen = select_cells(c, args.cells)
+        task = bar.add_task(c.name, total=sum(len(cell.seeds[:args.sample]) for cell in chosen), info="")
 
         def progress(s: dict) -> None:
             bar.update(task, completed=s["done"] + s["failed"],
                        info=f"running {s['running']} · failed {s['failed']} · retried {s['retried']} · ETA {_eta(s)}")
 
         res = run_campaign(c, out, workers=args.workers, threads=args.threads_per_run, scheduler=args.scheduler,
-                           command=command, progress=progress, limit=args.sample)
+                           command=command, progress=progress, limit=args.sample, cells=args.cells)
     err.print(f"{c.name}: {res.done} runs finished now, {res.skipped} were done before, {res.failed} failed, "
               f"{res.retried} retried, {res.seconds:.1f} s -> {out}")
     if args.sample is not None and not res.interrupted:
@@ -125,6 +128,10 @@ def add_commands(groups, arch_help) -> None:
     p.add_argument("--sample", type=positive("--sample"), default=None, metavar="K",
                    help="run only the first K seeds of every cell, then estimate the whole campaign's wall time "
                         "from them (estimate.json); the same command without --sample runs the rest")
+    p.add_argument("--cells", action="append", default=None, metavar="PATTERN",
+                   help="run only the cells whose name, key or group matches PATTERN (shell-style, e.g. "
+                        "'*ann*' or 'hexapod vpld 5-5'; repeatable; see --list); the others stay to do, and the "
+                        "report shows them as not run")
     p.set_defaults(func=cmd_campaign)
 
 

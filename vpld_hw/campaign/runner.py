@@ -27,7 +27,7 @@ import shutil
 import socket
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,7 +37,7 @@ from ..cache import write_atomic
 from ..errors import VpldError
 from .config import CHECKPOINTING, Campaign
 
-__all__ = ["CAMPAIGN_FORMAT", "RUN_FORMAT", "code_version", "estimate", "execute", "plan", "run_campaign", "versions"]
+__all__ = ["CAMPAIGN_FORMAT", "RUN_FORMAT", "code_version", "estimate", "execute", "plan", "run_campaign", "select_cells", "versions"]
 
 CAMPAIGN_FORMAT = "vpld-hw.campaign/1"
 RUN_FORMAT = "vpld-hw.campaign-run/1"
@@ -235,11 +235,27 @@ def _is_done(path: Path, c: Campaign, code: dict) -> bool:
             and r.get("code", {}).get("source_hash") == code["source_hash"])
 
 
-def plan(c: Campaign, root: Path, code: dict, limit: int | None = None) -> tuple[list[tuple], list[tuple]]:
+def select_cells(c: Campaign, patterns: Sequence[str] | None) -> list:
+    """The cells whose name, key or group matches one of the shell-style ``patterns`` (all if None);
+    a pattern that matches no cell is bad input."""
+    import fnmatch
+
+    if not patterns:
+        return list(c.cells)
+    for p in patterns:
+        if not any(fnmatch.fnmatchcase(t, p) for cell in c.cells for t in (cell.name, cell.key, cell.group)):
+            raise VpldError("matches no cell of the campaign", field="--cells", value=p,
+                            expected="a pattern of a cell name, key or group (see --list), e.g. 'hexapod vpld*'")
+    return [cell for cell in c.cells
+            if any(fnmatch.fnmatchcase(t, p) for p in patterns for t in (cell.name, cell.key, cell.group))]
+
+
+def plan(c: Campaign, root: Path, code: dict, limit: int | None = None,
+         cells: Sequence | None = None) -> tuple[list[tuple], list[tuple]]:
     """(done, todo): (cell, seed) pairs with and without a valid record in ``root`` (the first
-    ``limit`` seeds of each cell only, if given)."""
+    ``limit`` seeds of each cell only, if given; only ``cells``, if given)."""
     done, todo = [], []
-    for cell in c.cells:
+    for cell in c.cells if cells is None else cells:
         for s in cell.seeds[:limit]:
             (done if _is_done(_record_path(root, "runs", cell.key, s), c, code) else todo).append((cell, s))
     return done, todo
@@ -296,13 +312,15 @@ class Outcome:
 
 def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: int | None = None,
                  scheduler: str = "local", command: str = "", progress: Callable[[dict], None] | None = None,
-                 limit: int | None = None) -> Outcome:
+                 limit: int | None = None, cells: Sequence[str] | None = None) -> Outcome:
     """Run every missing (cell, seed) of ``c`` into ``root``; retried up to ``c.retries`` times each.
-    ``limit``: only the first ``limit`` seeds of each cell (a sample, see :func:`estimate`)."""
+    ``limit``: only the first ``limit`` seeds of each cell (a sample, see :func:`estimate`);
+    ``cells``: only the cells matching these patterns (:func:`select_cells`; the rest stay to do)."""
     root = Path(root)
+    chosen = select_cells(c, cells)
     code, vers = code_version(), versions()
     _prepare(c, root, code, vers, command)
-    done, todo = plan(c, root, code, limit)
+    done, todo = plan(c, root, code, limit, chosen)
     threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
     jobs = {(cell.key, s): {"dir": str(root), "cell": cell.to_json(), "seed": s, "checkpoint_every": c.checkpoint_every,
                             "threads": threads, "config_hash": c.hash, "code": code, "versions": vers}
