@@ -236,7 +236,9 @@ def test_provenance_names_commands_and_versions(campaign, report):
             words = shlex.split(r["command"])
             words[words.index("--seed") + 1] = "{seed}"
             words[words.index("--out") + 1] = "{out}"
-            assert f"`{' '.join(words)}` for seeds {[s for s in r_seeds(campaign, key)]}" in md
+            seeds = list(r_seeds(campaign, key))
+            assert seeds == list(range(seeds[0], seeds[-1] + 1))  # consecutive: shown as a range
+            assert f"`{' '.join(words)}` for seeds {seeds[0]}-{seeds[-1]}" in md
     code = json.loads((campaign / "campaign.json").read_text())["code"]
     assert code["source_hash"] in md and code["source_hash"] in page
     for t in rep["tables"]:
@@ -384,6 +386,9 @@ def test_chapter6_rows_land_on_their_cells_only():
     ch5 = {c["controller"]: c for c in _cells_of("chapter5") if c["task"] == "charrec"}
     assert chapter6_row(ch5["dvpld"], {"arch": "charrec-d-52-78"}) is None
     assert thesis_figures(ch5["dvpld"], {"arch": "charrec-d-52-78"})["figures"]["generations_mean"] == 930
+    mel = next(c for c in _cells_of("chapter5") if c["task"] == "melanoma" and c["controller"] == "dvpld")
+    assert chapter6_row(mel, {"arch": "melanoma-d-16-9"}) is not None  # 16-9 LUT-A is chapter 5's D-VPLD ...
+    assert "section 5.2" in thesis_figures(mel, {"arch": "melanoma-d-16-9"})["source"]  # ... cited as chapter 5
 
 
 def test_every_thesis_row_is_a_cell_of_a_shipped_config():
@@ -399,3 +404,11 @@ def test_every_thesis_row_is_a_cell_of_a_shipped_config():
         assert all(len(row[m]) == 3 for m in row if m not in ("table", "match"))
         hits = [c["name"] for c in cells if _row_matches(row["match"], c, {})]
         assert len(hits) == 1, (row["table"], row["match"], hits)
+
+
+def test_seed_lists_are_shown_as_ranges():
+    from vpld_hw.campaign.report_render import seed_ranges
+
+    assert seed_ranges(range(100)) == "0-99"
+    assert seed_ranges([7, 0, 1, 2, 5, 8]) == "0-2, 5, 7-8"
+    assert seed_ranges([3]) == "3"

@@ -366,7 +366,8 @@ def thesis_figures(cell: Mapping, meta: Mapping) -> dict:
     """The thesis's figures for this cell (None where it has none) and where they come from."""
     t: dict[str, Any] = {}
     src = ""
-    row = chapter6_row(cell, meta)
+    # a chapter-4/5 cell (the task's own setup) keeps its chapter's figures; the rows are for variants
+    row = None if cell.get("arch") is None and _default_setup(cell) else chapter6_row(cell, meta)
     if row is not None:
         for what in _ROW_MEASURES:
             if what in row:

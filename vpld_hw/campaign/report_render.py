@@ -150,6 +150,19 @@ def _md_table(t: Mapping) -> list[str]:
     return lines
 
 
+def seed_ranges(seeds) -> str:
+    """[0, 1, 2, 5, 7, 8] -> "0-2, 5, 7-8" (a cell's 100-300 seeds on one short line)."""
+    out, run = [], []
+    for s in sorted(seeds):
+        if run and s != run[-1] + 1:
+            out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+            run = []
+        run.append(s)
+    if run:
+        out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+    return ", ".join(out) or DASH
+
+
 def _prov_lines(p: Mapping | None) -> list[str]:
     if not p:
         return []
@@ -160,7 +173,7 @@ def _prov_lines(p: Mapping | None) -> list[str]:
     for name, c in p["cells"].items():
         cmds = "; ".join(f"`{x}`" for x in c["command_templates"]) or DASH
         extra = "" if c["versions"] == "the campaign's" else f" — OTHER VERSIONS: {json.dumps(c['versions'])}"
-        lines.append(f"- {name}: {cmds} for seeds {c['seeds']}{extra}")
+        lines.append(f"- {name}: {cmds} for seeds {seed_ranges(c['seeds'])}{extra}")
     return lines
 
 
