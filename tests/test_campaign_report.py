@@ -144,6 +144,12 @@ def test_every_cell_row_equals_its_run_records(campaign, report):
         for k, want in _expected(task, _records(campaign, key)).items():
             assert _close(row[k], want), (key, k, row[k], want)
     assert rep["totals"] == {"planned": 11, "done": 10, "failed": 1, "missing": 0}
+    # the spread the chapter-6 sweep tables show (tables 6-12 / 6-17 fitness, 6-32 / 6-33 accuracy CVs)
+    stats = {c["key"]: c["stats"] for c in rep["cells"]}
+    mel = [r["results"]["runs"][0] for r in _records(campaign, "meld")]
+    nav = [r["results"]["runs"][0] for r in _records(campaign, "navlf")]
+    assert _close(stats["meld"]["train_accuracy_percent_cv"], _mmc([100 * r["train_accuracy"] for r in mel])[2])
+    assert _close(stats["navlf"]["evolve_arena_fitness_cv"], _mmc([r["nav"]["evolve_arena"]["fitness"] for r in nav])[2])
     # the fixture solves at least one run in each of these, so their generation columns must be filled
     for key in ("hex55", "hex105", "navlf", "meld"):
         row = _task_row(rep, names[key])

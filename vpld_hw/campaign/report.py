@@ -281,12 +281,12 @@ def cell_stats(task: str, records: Sequence[dict]) -> dict:
                    statistics_over="generation / seconds to the best classifier and fitness over all runs")
         for k in ("train", "test"):
             a = _mmc([None if r.get(f"{k}_accuracy") is None else 100 * r[f"{k}_accuracy"] for r in runs])
-            out[f"{k}_accuracy_percent_mean"], out[f"{k}_accuracy_percent_median"] = a["mean"], a["median"]
+            out.update({f"{k}_accuracy_percent_{m}": a[m] for m in ("mean", "median", "cv")})
         out["synthetic_data"] = any(bool(m.get("data_synthetic")) for m in metas)
     elif task == "nav2wd":
         for where in ("evolve", "test"):
             a = _mmc([(r.get("nav") or {}).get(f"{where}_arena", {}).get("fitness") for r in runs])
-            out[f"{where}_arena_fitness_mean"], out[f"{where}_arena_fitness_median"] = a["mean"], a["median"]
+            out.update({f"{where}_arena_fitness_{m}": a[m] for m in ("mean", "median", "cv")})  # tables 6-12, 6-17
     elif task == "charrec":
         acc = [((m.get("noise") or {}).get("clean_accuracy_per_run") or [None])[0] for m in metas]
         a = _mmc([None if v is None else 100 * v for v in acc])
