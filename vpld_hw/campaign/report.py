@@ -317,17 +317,22 @@ def _chapter6() -> dict:
 
 def _cell_arch(cell: Mapping, meta: Mapping):
     """The architecture a cell's runs used (derived, named or the task's default), or None (ANN)."""
+    return _arch_of(cell.get("arch_toml") or None, cell.get("arch") or meta.get("arch") or None)
+
+
+@cache
+def _arch_of(arch_toml: str | None, name: str | None):
+    """Loaded once per architecture: every row of thesis_ch6.toml asks for it."""
     import tempfile
 
     from ..arch import resolve
 
     try:
-        if cell.get("arch_toml"):
+        if arch_toml:
             with tempfile.TemporaryDirectory() as tmp:
                 f = Path(tmp) / "arch.toml"
-                f.write_text(cell["arch_toml"], encoding="utf-8")
+                f.write_text(arch_toml, encoding="utf-8")
                 return resolve(f)
-        name = cell.get("arch") or meta.get("arch")
         return resolve(name) if name else None
     except VpldError:
         return None

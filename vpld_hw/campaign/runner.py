@@ -242,12 +242,13 @@ def select_cells(c: Campaign, patterns: Sequence[str] | None) -> list:
 
     if not patterns:
         return list(c.cells)
-    for p in patterns:
-        if not any(fnmatch.fnmatchcase(t, p) for cell in c.cells for t in (cell.name, cell.key, cell.group)):
+    hits = {p: [cell for cell in c.cells if any(fnmatch.fnmatchcase(t, p) for t in (cell.name, cell.key, cell.group))]
+            for p in patterns}
+    for p, cells in hits.items():
+        if not cells:
             raise VpldError("matches no cell of the campaign", field="--cells", value=p,
                             expected="a pattern of a cell name, key or group (see --list), e.g. 'hexapod vpld*'")
-    return [cell for cell in c.cells
-            if any(fnmatch.fnmatchcase(t, p) for p in patterns for t in (cell.name, cell.key, cell.group))]
+    return [cell for cell in c.cells if any(cell in cells for cells in hits.values())]
 
 
 def plan(c: Campaign, root: Path, code: dict, limit: int | None = None,
