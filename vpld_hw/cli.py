@@ -439,11 +439,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    if argv is not None:  # called as a function (tests, a campaign's worker): Ctrl-C is the caller's
+        return _run(argv)
+    from . import interrupt
+
+    with interrupt.handling():  # the program: Ctrl-C / SIGTERM stop any command the same way (vpld_hw.interrupt)
+        try:
+            return _run(None)
+        except KeyboardInterrupt:
+            print("vpld-hw: interrupted: finished results and checkpoints are kept; the same command again "
+                  "resumes from them", file=sys.stderr)
+            return interrupt.exit_status()
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    from . import interrupt
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except VpldError as err:
+        if interrupt.requested():  # e.g. "the simulator went away": the interrupt stopped it
+            raise KeyboardInterrupt from err
         print(f"vpld-hw: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

@@ -81,7 +81,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _print_estimate(err, estimate(c, out, args.workers), out)
     if res.interrupted:
         err.print("interrupted: run the same command again to resume (finished runs are kept)")
-        return EXIT_INTERRUPTED
+        from .interrupt import exit_status
+
+        return exit_status()  # 130 (Ctrl-C), 143 (SIGTERM)
     if res.failed:
         err.print(f"{res.failed} runs failed after their retries: see {out / 'failed'}")
         return EXIT_FAILED_RUNS

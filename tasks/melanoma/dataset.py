@@ -25,6 +25,7 @@ import numpy as np
 
 from ...cache import write_atomic
 from ...errors import VpldError
+from ...interrupt import hook
 from .config import MelanomaConfig
 from .features import FEATURE_NAMES, extract
 from .ph2 import Case, read_image, read_mask
@@ -129,6 +130,7 @@ def build_features(cases: list[Case], cfg: MelanomaConfig, *, seed: int = 0, mas
             skipped.append((str(case.image), str(err)))
             say(f"skipped {name}: {err}")
         done += 1
+        hook("features.image", done=done, name=name)  # test-only (vpld_hw.interrupt)
         if progress is not None:
             progress(done, total, name)
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...evolve import GA, RunResult, RunsResult, summarize
+from ...interrupt import hook
 from .classifiers import confusion
 from .dataset import Dataset
 from .fastfit import Scorer
@@ -69,6 +70,7 @@ def evolve_run(clf, data: Dataset, ev, seed: int, *, generations: int, populatio
         train_hist.append(float(ga.best_fitness))
         test_hist.append(test_acc)
         secs.append(time.perf_counter() - t0)
+        hook("evolve.generation", seed=seed, generation=ga.generation)  # test-only (vpld_hw.interrupt)
         if progress is not None:
             progress(ga.generation, train_hist[-1], test_acc)
         if ga.generation >= generations or ga.best_fitness >= 1.0:

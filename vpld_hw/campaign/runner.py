@@ -15,6 +15,16 @@ interrupted campaign or a killed worker costs at most ``checkpoint_every``
 generations of the runs that were in progress; finished runs are never redone and
 never written twice. A campaign directory belongs to one config and one code
 version: starting another config or changed code on it is refused.
+
+Ctrl-C (SIGINT to the terminal's process group) or SIGTERM to this process, in any
+phase (reading the config, before the first run, a worker's warm-up, mid-run, while a
+run is recorded): this process alone decides (the local workers ignore SIGINT,
+:func:`vpld_hw.interrupt.delegate`); it terminates the workers, waits for them to be
+gone, and returns ``interrupted``; the records and checkpoints stay. A second signal
+meanwhile SIGKILLs the workers and exits at once (:mod:`vpld_hw.interrupt`). A record
+written just before the interrupt whose work directory was not yet removed is cleaned
+up by the next start; a run finished but not yet recorded is recorded by it (with the
+wall time of the run, kept in its work directory), not run again.
 """
 
 from __future__ import annotations
@@ -24,6 +34,7 @@ import json
 import os
 import shlex
 import shutil
+import signal
 import socket
 import sys
 import time
@@ -33,6 +44,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from .. import interrupt
 from ..cache import write_atomic
 from ..errors import VpldError
 from .config import CHECKPOINTING, Campaign
@@ -120,6 +132,8 @@ def _warm_up(argv: list[str], work: Path) -> None:
     from ..cli import main as cli_main
 
     scratch = work / "warm-up"
+    shutil.rmtree(scratch, ignore_errors=True)  # a warm-up interrupted before
+    interrupt.hook("campaign.warm-up", key=work.parent.name, seed=int(work.name.removeprefix("seed-")))
     a = list(argv)
     a[a.index("--out") + 1] = str(scratch)
     if "--checkpoint-every" in a:
@@ -158,7 +172,7 @@ def execute(job: dict) -> dict:
     if cell["task"] in CHECKPOINTING:
         argv += ["--checkpoint-every", str(job["checkpoint_every"])]
     done = out / "results.json"
-    t0 = time.perf_counter()
+    wall = work / "wall-seconds.txt"  # the finished run's, for a record made by a later start
     if not done.exists():  # else: finished before the campaign was interrupted, not yet recorded
         with contextlib.suppress(ImportError):
             import numba
@@ -169,6 +183,7 @@ def execute(job: dict) -> dict:
         if cell["key"] not in _WARMED:
             _warm_up(argv, work)
             _WARMED.add(cell["key"])
+        interrupt.hook("campaign.run", key=cell["key"], seed=seed, starts=n_starts)
         t0 = time.perf_counter()
         with open(work / "log.txt", "a", encoding="utf-8") as log, \
                 contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
@@ -177,14 +192,19 @@ def execute(job: dict) -> dict:
             tail = (work / "log.txt").read_text(encoding="utf-8", errors="replace").strip().splitlines()[-5:]
             msg = f"`vpld-hw {' '.join(argv)}` exited {rc}: " + " | ".join(tail)
             raise RunRefused(msg) if rc == 2 else RuntimeError(msg)
+        write_atomic(wall, repr(time.perf_counter() - t0))
     results = json.loads(done.read_text(encoding="utf-8"))
     if [r.get("seed") for r in results.get("runs", [])] != [seed]:
         raise RuntimeError(f"{done}: not the result of seed {seed}")
+    try:
+        wall_seconds = float(wall.read_text(encoding="utf-8"))
+    except (FileNotFoundError, ValueError):  # lost with a kill between the two writes: the run's own seconds
+        wall_seconds = float(results["runs"][0].get("seconds") or 0.0)
     return {"format": RUN_FORMAT, "cell_key": cell["key"], "cell": {k: v for k, v in cell.items() if k != "seeds"},
             "seed": seed, "config_hash": job["config_hash"], "code": job["code"], "versions": job["versions"],
             "command": "vpld-hw " + shlex.join(argv[:argv.index("--out")] + ["--out", "OUT"] + argv[argv.index("--out") + 2:]),
             "worker": {"host": me["host"], "pid": me["pid"]}, "starts": n_starts,
-            "wall_seconds": time.perf_counter() - t0, "finished": _now(), "results": results}
+            "wall_seconds": wall_seconds, "finished": _now(), "results": results}
 
 
 # ----------------------------------------------------------------------------- the campaign directory
@@ -277,8 +297,9 @@ class _LocalSlots:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        if self.pools[i] is None:
-            self.pools[i] = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        if self.pools[i] is None:  # a worker ignores Ctrl-C: this process stops it (interrupt.delegate)
+            self.pools[i] = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=interrupt.delegate)
         return self.pools[i]
 
     def submit(self, slot: int, job: dict):
@@ -289,16 +310,33 @@ class _LocalSlots:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
 
+    def _processes(self) -> list:
+        return [p for pool in list(self.pools) if pool is not None
+                for p in list((getattr(pool, "_processes", None) or {}).values())]
+
     def close(self, kill: bool = False) -> None:
+        procs = self._processes()
+        if kill:  # Ctrl-C: stop the runs now (SIGTERM ends a worker at once); their checkpoints stay
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.terminate()
         for i, pool in enumerate(self.pools):
-            if pool is None:
-                continue
-            if kill:  # Ctrl-C: stop the runs now; their checkpoints stay for the restart
-                for p in list(getattr(pool, "_processes", {}).values()):
-                    with contextlib.suppress(Exception):
-                        p.terminate()
-            pool.shutdown(wait=not kill, cancel_futures=True)
-            self.pools[i] = None
+            if pool is not None:
+                pool.shutdown(wait=not kill, cancel_futures=True)
+                self.pools[i] = None
+        if kill:  # gone before the campaign returns: none writes into .work after it
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.join(10)
+                    if p.is_alive():
+                        p.kill()
+                        p.join()
+
+    def kill_now(self) -> None:
+        """A second Ctrl-C (from the signal handler): SIGKILL every worker, nothing else."""
+        for p in self._processes():
+            with contextlib.suppress(Exception):
+                os.kill(p.pid, signal.SIGKILL)
 
 
 @dataclass
@@ -319,31 +357,24 @@ def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: in
     ``cells``: only the cells matching these patterns (:func:`select_cells`; the rest stay to do)."""
     root = Path(root)
     chosen = select_cells(c, cells)
-    code, vers = code_version(), versions()
-    _prepare(c, root, code, vers, command)
-    done, todo = plan(c, root, code, limit, chosen)
-    threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
-    jobs = {(cell.key, s): {"dir": str(root), "cell": cell.to_json(), "seed": s, "checkpoint_every": c.checkpoint_every,
-                            "threads": threads, "config_hash": c.hash, "code": code, "versions": vers}
-            for cell, s in todo}
-    state = {"total": len(done) + len(todo), "done": len(done), "running": 0, "failed": 0, "retried": 0, "started": time.time(),
-             "finished_this_session": 0}
-    failures: dict[tuple, int] = {}
-    pending = list(jobs)
     t0 = time.perf_counter()
+    state = {"total": 0, "done": 0, "running": 0, "failed": 0, "retried": 0, "started": time.time(),
+             "finished_this_session": 0, "skipped": 0}
+    failures: dict[tuple, int] = {}
+    code: dict = {}
 
     def finished(k: tuple, rec: dict) -> None:
+        interrupt.hook("campaign.record", key=k[0], seed=k[1])
         write_atomic(_record_path(root, "runs", *k), json.dumps(rec, indent=1, allow_nan=False) + "\n")
-        work = _work_dir(root, *k)
-        shutil.rmtree(work, ignore_errors=True)
-        for d in (work.parent, work.parent.parent):  # the cell's and .work itself, once empty
-            with contextlib.suppress(OSError):
-                d.rmdir()
         state["done"] += 1
         state["finished_this_session"] += 1
+        interrupt.hook("campaign.recorded", key=k[0], seed=k[1])
+        _remove_work(root, *k)
 
     def failed(k: tuple, err: BaseException) -> bool:
         """Count a failure; True if the run is to be tried again."""
+        if interrupt.requested():  # a run the interrupt broke is not a failure of the run
+            raise KeyboardInterrupt
         failures[k] = failures.get(k, 0) + 1
         if failures[k] <= c.retries and not isinstance(err, RunRefused):
             state["retried"] += 1
@@ -356,19 +387,41 @@ def run_campaign(c: Campaign, root: str | Path, *, workers: int = 1, threads: in
 
     def show() -> None:
         if progress is not None:
-            progress(dict(state))
+            progress({k: v for k, v in state.items() if k != "skipped"})
 
     interrupted = False
-    show()
-    try:
+    try:  # Ctrl-C in any phase: what is finished stays, the same call again resumes
+        code, vers = code_version(), versions()
+        _prepare(c, root, code, vers, command)
+        done, todo = plan(c, root, code, limit, chosen)
+        for cell, s in done:  # a run recorded just before an interrupt may have left its work directory
+            _remove_work(root, cell.key, s)
+        threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
+        jobs = {(cell.key, s): {"dir": str(root), "cell": cell.to_json(), "seed": s,
+                                "checkpoint_every": c.checkpoint_every, "threads": threads, "config_hash": c.hash,
+                                "code": code, "versions": vers}
+                for cell, s in todo}
+        state.update(total=len(done) + len(todo), done=len(done), skipped=len(done))
+        pending = list(jobs)
+        show()
+        interrupt.hook("campaign.start", runs=len(pending))
         if scheduler == "local":
             _run_local(pending, jobs, workers, finished, failed, state, show)
         else:
             _run_dask(scheduler, pending, jobs, finished, failed, state, show)
     except KeyboardInterrupt:
         interrupted = True
-    return Outcome(done=state["finished_this_session"], skipped=len(done), failed=state["failed"],
+    return Outcome(done=state["finished_this_session"], skipped=state["skipped"], failed=state["failed"],
                    retried=state["retried"], interrupted=interrupted, seconds=time.perf_counter() - t0)
+
+
+def _remove_work(root: Path, key: str, seed: int) -> None:
+    work = _work_dir(root, key, seed)
+    if work.exists():
+        shutil.rmtree(work, ignore_errors=True)
+    for d in (work.parent, work.parent.parent):  # the cell's and .work itself, once empty
+        with contextlib.suppress(OSError):
+            d.rmdir()
 
 
 def _run_local(pending, jobs, workers, finished, failed, state, show) -> None:
@@ -378,33 +431,34 @@ def _run_local(pending, jobs, workers, finished, failed, state, show) -> None:
     slots = _LocalSlots(max(1, workers))
     running: dict[Any, tuple[int, tuple]] = {}
     free = list(range(slots.workers))
-    try:
-        while pending or running:
-            while pending and free:
-                k = pending.pop(0)
-                slot = free.pop(0)
-                running[slots.submit(slot, jobs[k])] = (slot, k)
-            state["running"] = len(running)
-            show()
-            ready, _ = wait(list(running), timeout=1.0, return_when=FIRST_COMPLETED)
-            for fut in ready:
-                slot, k = running.pop(fut)
-                free.append(slot)
-                try:
-                    finished(k, fut.result())
-                except BrokenProcessPool as e:  # the worker died (killed, out of memory, crashed)
-                    slots.broken(slot)
-                    if failed(k, e):
-                        pending.insert(0, k)
-                except Exception as e:  # noqa: BLE001 -- the run's own error: retried, then recorded
-                    if failed(k, e):
-                        pending.append(k)
-            state["running"] = len(running)
-            show()
-        slots.close()
-    except BaseException:
-        slots.close(kill=True)
-        raise
+    with interrupt.on_hard_stop(slots.kill_now):  # a second Ctrl-C: SIGKILL the workers, exit
+        try:
+            while pending or running:
+                while pending and free:
+                    k = pending.pop(0)
+                    slot = free.pop(0)
+                    running[slots.submit(slot, jobs[k])] = (slot, k)
+                state["running"] = len(running)
+                show()
+                ready, _ = wait(list(running), timeout=1.0, return_when=FIRST_COMPLETED)
+                for fut in ready:
+                    slot, k = running.pop(fut)
+                    free.append(slot)
+                    try:
+                        finished(k, fut.result())
+                    except BrokenProcessPool as e:  # the worker died (killed, out of memory, crashed)
+                        slots.broken(slot)
+                        if failed(k, e):
+                            pending.insert(0, k)
+                    except Exception as e:  # noqa: BLE001 -- the run's own error: retried, then recorded
+                        if failed(k, e):
+                            pending.append(k)
+                state["running"] = len(running)
+                show()
+            slots.close()
+        except BaseException:  # Ctrl-C (KeyboardInterrupt) or a fault here: stop the workers now
+            slots.close(kill=True)
+            raise
 
 
 def _run_dask(address, pending, jobs, finished, failed, state, show) -> None:

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..cache import write_atomic
 from ..errors import VpldError
+from ..interrupt import hook
 from .ga import GA
 from .genome import Genomes, GenomeSpec
 
@@ -298,8 +299,10 @@ def run(
             progress(
                 Progress(ga.seed, ga.generation, ga.best_fitness, ga.evaluations, elapsed(), max_generations, _run_index, _n_runs)
             )
+        hook("evolve.generation", seed=ga.seed, generation=ga.generation, checkpoint=path)  # test-only
         if path is not None and ga.generation % every == 0:
             _write_checkpoint(path, ga, history, elapsed(), False, ledger.counts)
+            hook("evolve.checkpoint", seed=ga.seed, generation=ga.generation, path=path)  # test-only
 
     if not ga.started:
         step()
