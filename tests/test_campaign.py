@@ -8,7 +8,6 @@ import os
 import shlex
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import pytest
 from vpld_hw.campaign import load_campaign, run_campaign, shipped_campaigns
 from vpld_hw.cli import main
 from vpld_hw.errors import VpldError
+from vpld_hw.interrupt import HOOK_ENV
 
 # what a run's result holds that depends on the machine's speed, not on the seed and settings
 _TIMING = {"seconds", "seconds_run", "counts"}
@@ -58,17 +58,19 @@ options = { generations = 12 }
 seeds = [5]
 """
 
-# a run of a few seconds, checkpointed often: long enough to be killed or interrupted mid-run
-LONG = """
-name = "long"
+# two runs checkpointed every 4 generations; the tests hold them at a phase (tests/conftest.py Hooks),
+# so how long a run takes does not decide where it is interrupted or killed
+SHORT = """
+name = "short"
 seeds = [3, 4]
 retries = 1
 checkpoint_every = 4
 [[grid]]
 task = "nav2wd"
 controller = "ann"
-options = { task = "oa", generations = 120, population = 100 }
+options = { task = "oa", generations = 16, population = 30 }
 """
+SHORT_ARGV = ["--controller", "ann", "--task", "oa", "--generations", "16", "--population", "30"]
 
 
 # ----------------------------------------------------------------------------- configs
@@ -256,66 +258,168 @@ def test_a_run_whose_command_refuses_its_input_is_recorded_as_failed(tmp_path):
 
 
 def _reference(tmp: Path, seed: int) -> dict:
-    """The uninterrupted result of LONG's run of ``seed``, from its own command line."""
+    """The uninterrupted result of SHORT's run of ``seed``, from its own command line."""
     out = tmp / f"ref-{seed}"
-    assert main(["evolve", "nav2wd", "--controller", "ann", "--task", "oa", "--generations", "120",
-                 "--population", "100", "--runs", "1", "--seed", str(seed), "--out", str(out)]) == 0
+    assert main(["evolve", "nav2wd", *SHORT_ARGV, "--runs", "1", "--seed", str(seed), "--out", str(out)]) == 0
     return _science({"results": json.loads((out / "results.json").read_text())})
 
 
-def _start(cfg: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "vpld_hw", "campaign", str(cfg), "--out", str(out), "--workers", "2",
-                             "--threads-per-run", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True, cwd=cfg.parent)  # not the source tree: the installed package
-
-
-def _wait_for_checkpoint(out: Path, proc: subprocess.Popen, timeout: float = 120.0) -> Path:
-    """The work directory of a run that has written a checkpoint (so it is mid-run)."""
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        for ck in out.glob(".work/*/seed-*/out/checkpoints/seed-*.json"):
-            return ck.parents[2]
-        assert proc.poll() is None, proc.stderr.read().decode()
-        time.sleep(0.02)
-    raise AssertionError("no checkpoint appeared")
-
-
 @pytest.fixture(scope="module")
-def long_refs(tmp_path_factory):
+def short_refs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("refs")
     return {s: _reference(tmp, s) for s in (3, 4)}
 
 
-def test_a_killed_worker_loses_only_its_run_which_is_retried(tmp_path, long_refs):
-    cfg = _write(tmp_path, "long.toml", LONG)
-    out = tmp_path / "out"
-    proc = _start(cfg, out)
-    work = _wait_for_checkpoint(out, proc)
-    pid = json.loads((work / "starts.jsonl").read_text().splitlines()[-1])["pid"]
-    os.kill(pid, signal.SIGKILL)
-    assert proc.wait(timeout=300) == 0, proc.stderr.read().decode()
-    recs = _records(out)
-    assert len(recs) == 2 and not (out / "failed").exists()
-    killed = work.name  # seed-S
-    for (_, name), r in recs.items():
-        assert _science(r) == long_refs[r["seed"]]  # identical to the uninterrupted run
-        assert r["starts"] == (2 if name == killed + ".json" else 1)  # the other run was not touched
+def _start(hooks, cfg: Path, out: Path, *, sigint_ignored: bool = True) -> subprocess.Popen:
+    # the installed package (not the source tree: cwd is the test's directory)
+    return hooks.start(["campaign", cfg, "--out", out, "--workers", "2", "--threads-per-run", "1"],
+                       ignored=sigint_ignored, cwd=cfg.parent)
 
 
-def test_ctrl_c_then_the_same_command_resumes_with_nothing_lost_or_duplicated(tmp_path, long_refs):
-    cfg = _write(tmp_path, "long.toml", LONG)
+def _runs(trace: list[dict], seed: int) -> list[list[int]]:
+    """Per start of the run of ``seed`` (a `campaign.run` arrival; the warm-up is before it), the
+    generations it evolved."""
+    out, mine = [], set()
+    for r in trace:
+        if r["phase"] == "campaign.run" and r["seed"] == seed:
+            out.append([])
+            mine.add(r["pid"])
+        elif r["phase"] == "campaign.run" and r["pid"] in mine:
+            mine.discard(r["pid"])  # that worker went on to another run
+        elif r["phase"] == "evolve.generation" and r["pid"] in mine and r["seed"] == seed and out:
+            out[-1].append(r["generation"])
+    return out
+
+
+def _check_resumed(out: Path, refs: dict) -> dict:
+    recs = {r["seed"]: r for r in _records(out).values()}
+    assert sorted(recs) == [3, 4] and not (out / "failed").exists() and not (out / ".work").exists()
+    for s, r in recs.items():
+        assert _science(r) == refs[s], s  # identical to the uninterrupted run
+        assert r["wall_seconds"] > 0
+    return recs
+
+
+def test_a_killed_worker_loses_only_its_run_which_is_retried(tmp_path, hooks, short_refs):
+    cfg = _write(tmp_path, "short.toml", SHORT)
     out = tmp_path / "out"
-    proc = _start(cfg, out)
-    _wait_for_checkpoint(out, proc)
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground group
-    assert proc.wait(timeout=120) == 130, proc.stderr.read().decode()
-    assert list(out.glob(".work/*/seed-*/out/checkpoints/seed-*.json"))  # the runs' progress is kept
-    proc = _start(cfg, out)
-    assert proc.wait(timeout=300) == 0, proc.stderr.read().decode()
-    recs = _records(out)
-    assert sorted(r["seed"] for r in recs.values()) == [3, 4]
-    for r in recs.values():
-        assert _science(r) == long_refs[r["seed"]]
+    hooks.pause("evolve.checkpoint", generation=4)  # both runs held mid-run, at their checkpoint of generation 4
+    proc = _start(hooks, cfg, out)
+    victim = hooks.wait("evolve.checkpoint", proc)[0]
+    os.kill(victim["pid"], signal.SIGKILL)
+    hooks.release("evolve.checkpoint")
+    rc, err = hooks.finish(proc)
+    assert rc == 0, err
+    recs = _check_resumed(out, short_refs)
+    for s, r in recs.items():
+        assert r["starts"] == (2 if s == victim["seed"] else 1)  # the other run was not touched
+    # the retried run went on from its checkpoint: generations 5.. (not from 0)
+    assert [g[0] for g in _runs(hooks.trace(), victim["seed"])] == [0, 5]
+
+
+# where Ctrl-C lands: the phase a process is held at when the test presses it (SIGINT to the
+# campaign's process group, as a terminal sends it), with SIGINT inherited ignored or not
+# (phase, its details, processes held there: the campaign or both workers, SIGINT inherited ignored)
+PHASES = {
+    "before the first run": ("campaign.start", {}, 1, True),
+    "during the warm-up": ("campaign.warm-up", {}, 2, True),
+    "mid-run": ("evolve.checkpoint", {"generation": 4}, 2, False),
+    "mid-run, SIGINT inherited ignored": ("evolve.checkpoint", {"generation": 8}, 2, True),
+    "while a run is being recorded": ("campaign.record", {}, 1, True),
+    "just after a run was recorded": ("campaign.recorded", {}, 1, False),
+}
+
+
+@pytest.mark.parametrize("where", list(PHASES))
+def test_ctrl_c_then_the_same_command_resumes_with_nothing_lost_or_duplicated(tmp_path, hooks, short_refs, where):
+    phase, match, count, ignored = PHASES[where]
+    cfg = _write(tmp_path, "short.toml", SHORT)
+    out = tmp_path / "out"
+    hooks.pause(phase, **match)
+    proc = _start(hooks, cfg, out, sigint_ignored=ignored)
+    held = hooks.wait(phase, proc, count=count)[0]
+    os.killpg(proc.pid, signal.SIGINT)
+    rc, err = hooks.finish(proc)
+    assert rc == 130 and "interrupted: run the same command again" in err, err
+    hooks.wait_gone(proc.pid)  # no worker left running
+    first = len(hooks.trace())
+    recorded = {p: p.read_bytes() for p in (out / "runs").glob("*/seed-*.json")}
+    if phase == "campaign.start":
+        assert not recorded and not (out / ".work").exists()
+    elif phase == "campaign.warm-up":
+        assert not recorded and not list(out.glob(".work/*/seed-*/out/checkpoints/*"))
+    elif phase == "evolve.checkpoint":  # the runs' progress is kept
+        for s in (3, 4):
+            ck = json.loads(next(out.glob(f".work/*/seed-{s}/out/checkpoints/seed-{s}.json")).read_text())
+            assert ck["ga"]["generation"] == match["generation"] and not ck["done"]
+    elif phase == "campaign.record":  # the finished run, not yet recorded, is kept in .work
+        assert not recorded and next(out.glob(f".work/*/seed-{held['seed']}/out/results.json"))
+    else:
+        assert [p.name for p in recorded] == [f"seed-{held['seed']}.json"]
+    hooks.release(phase)
+
+    proc = _start(hooks, cfg, out, sigint_ignored=ignored)
+    rc, err = hooks.finish(proc)
+    assert rc == 0, err
+    recs = _check_resumed(out, short_refs)
+    assert all(p.read_bytes() == b for p, b in recorded.items())  # a record is written once
+    again = hooks.trace()[first:]
+    for s, r in recs.items():
+        runs = _runs(again, s)
+        if phase == "campaign.start":
+            assert r["starts"] == 1 and [g[0] for g in runs] == [0]
+        elif phase == "campaign.warm-up":
+            assert r["starts"] == 2 and [g[0] for g in runs] == [0]  # nothing had been evolved
+        elif phase == "evolve.checkpoint":
+            assert r["starts"] == 2 and [g[0] for g in runs] == [match["generation"] + 1]  # from the checkpoint
+        elif s == held["seed"]:  # finished before the interrupt: never evolved again
+            assert runs == [] and r["starts"] == (2 if phase == "campaign.record" else 1)
+            # recorded by the second start, with the first one's wall time of the run (not the recording's)
+            assert r["wall_seconds"] >= r["results"]["runs"][0]["seconds_run"] > 0
+        else:
+            assert r["starts"] == 2
+
+
+def test_a_second_ctrl_c_stops_the_campaign_at_once(tmp_path, hooks, short_refs):
+    cfg = _write(tmp_path, "short.toml", SHORT)
+    out = tmp_path / "out"
+    hooks.pause("evolve.checkpoint", generation=4)
+    hooks.pause("interrupt.first")  # the campaign holds in its handling of the first Ctrl-C
+    proc = _start(hooks, cfg, out)
+    hooks.wait("evolve.checkpoint", proc, count=2)
+    os.killpg(proc.pid, signal.SIGINT)
+    hooks.wait("interrupt.first", proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    rc, err = hooks.finish(proc)
+    assert rc == 130 and "runs finished now" not in err, err  # gone without unwinding
+    hooks.wait_gone(proc.pid)  # its workers with it
+    for s in (3, 4):
+        assert json.loads(next(out.glob(f".work/*/seed-{s}/out/checkpoints/seed-{s}.json")).read_text())["ga"][
+            "generation"] == 4
+    hooks.release("evolve.checkpoint")
+    hooks.release("interrupt.first")
+    first = len(hooks.trace())
+    rc, err = hooks.finish(_start(hooks, cfg, out))
+    assert rc == 0, err
+    recs = _check_resumed(out, short_refs)
+    assert all(r["starts"] == 2 and [g[0] for g in _runs(hooks.trace()[first:], s)] == [5] for s, r in recs.items())
+
+
+def test_sigterm_to_the_campaign_alone_stops_its_workers_too(tmp_path, hooks, short_refs):
+    """`kill PID` (a batch system, `timeout`): the workers do not go on as orphans, the runs resume."""
+    cfg = _write(tmp_path, "short.toml", SHORT)
+    out = tmp_path / "out"
+    hooks.pause("evolve.checkpoint", generation=4)
+    proc = _start(hooks, cfg, out)
+    hooks.wait("evolve.checkpoint", proc, count=2)
+    os.kill(proc.pid, signal.SIGTERM)  # the campaign process only, not its group
+    rc, err = hooks.finish(proc)
+    assert rc == 143 and "interrupted" in err, err
+    hooks.wait_gone(proc.pid)
+    hooks.release("evolve.checkpoint")
+    rc, err = hooks.finish(_start(hooks, cfg, out))
+    assert rc == 0, err
+    assert all(r["starts"] == 2 for r in _check_resumed(out, short_refs).values())
 
 
 # ----------------------------------------------------------------------------- the shipped smoke campaign
@@ -347,29 +451,29 @@ def test_the_shipped_smoke_campaign_runs_and_reports(tmp_path):
         assert (out / "report" / img).stat().st_size > 5000
 
 
-def test_a_killed_dask_worker_is_replaced_and_its_run_rescheduled(tmp_path, long_refs):
+def test_a_killed_dask_worker_is_replaced_and_its_run_rescheduled(tmp_path, hooks, short_refs, monkeypatch):
     distributed = pytest.importorskip("distributed")
     import threading
 
-    c = load_campaign(_write(tmp_path, "long.toml", LONG))
+    c = load_campaign(_write(tmp_path, "short.toml", SHORT))
     out = tmp_path / "out"
+    hooks.pause("evolve.checkpoint", generation=4)
+    monkeypatch.setenv(HOOK_ENV, str(hooks.dir))  # the cluster's workers inherit it
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         box: dict = {}
         th = threading.Thread(target=lambda: box.update(res=run_campaign(c, out, scheduler=cl.scheduler_address,
                                                                          threads=1)))
         th.start()
         t0 = time.time()
-        work = None
-        while work is None and time.time() - t0 < 120:
-            work = next((ck.parents[2] for ck in out.glob(".work/*/seed-*/out/checkpoints/seed-*.json")), None)
+        while not hooks.held("evolve.checkpoint") and th.is_alive() and time.time() - t0 < 600:
             time.sleep(0.02)
-        assert work is not None
-        os.kill(json.loads((work / "starts.jsonl").read_text().splitlines()[-1])["pid"], signal.SIGKILL)
-        th.join(timeout=300)
+        victim = hooks.held("evolve.checkpoint")[0]
+        os.kill(victim["pid"], signal.SIGKILL)
+        hooks.release("evolve.checkpoint")
+        th.join(timeout=600)
     assert box["res"].done == 2 and box["res"].failed == 0
-    for (_, name), r in _records(out).items():
-        assert _science(r) == long_refs[r["seed"]]
-        assert r["starts"] == (2 if name == work.name + ".json" else 1)
+    for s, r in _check_resumed(out, short_refs).items():
+        assert r["starts"] == (2 if s == victim["seed"] else 1)
 
 
 @pytest.mark.parametrize("argv", [

@@ -7,7 +7,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -425,7 +424,7 @@ KILL_SCRIPT = textwrap.dedent(
     ])
 
     def fitness(g):
-        time.sleep(delay)  # a slow task, so the kill lands mid-run
+        time.sleep(delay)
         return -np.abs(g["knee"].reshape(len(g["knee"]), -1) - 7).sum(1) - g["knee.prescaler"][:, 0] / 16
 
     ga = GA(spec, 20, 0.02, seed=21)
@@ -436,35 +435,32 @@ KILL_SCRIPT = textwrap.dedent(
 )
 
 
-def _py(script: Path, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, str(script), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+def _py(script: Path, *args: str, env: dict | None = None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(script), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env)
 
 
-def test_resume_after_a_real_kill_is_identical(tmp_path):
+def test_resume_after_a_real_kill_is_identical(tmp_path, hooks):
     script = tmp_path / "evo.py"
     script.write_text(KILL_SCRIPT)
     ckpt = tmp_path / "run.ckpt.json"
     # uninterrupted reference, no checkpoint
     ref = _py(script, "", str(tmp_path / "ref.json"), "0")
-    victim = _py(script, str(ckpt), str(tmp_path / "killed.json"), "0.02")
-    deadline = time.monotonic() + 60
-    killed_at = None
-    while time.monotonic() < deadline and victim.poll() is None:
-        if ckpt.exists():
-            state = json.loads(ckpt.read_text())  # atomic writes: always a whole file
-            if state["ga"]["generation"] >= 12:
-                victim.send_signal(signal.SIGKILL)
-                killed_at = state["ga"]["generation"]
-                break
-        time.sleep(0.01)
-    victim.wait(30)
-    assert killed_at is not None and victim.returncode == -signal.SIGKILL, victim.stderr.read().decode()
+    # the victim is held just after its checkpoint of generation 12 (a state, not a moment) and killed there
+    hooks.pause("evolve.checkpoint", generation=12)
+    victim = _py(script, str(ckpt), str(tmp_path / "killed.json"), "0", env=hooks.env)
+    killed_at = hooks.wait("evolve.checkpoint", victim)[0]["generation"]
+    victim.send_signal(signal.SIGKILL)
+    victim.wait(300)
+    assert victim.returncode == -signal.SIGKILL, victim.stderr.read().decode()
     assert not (tmp_path / "killed.json").exists()
-    assert not json.loads(ckpt.read_text())["done"]
+    state = json.loads(ckpt.read_text())  # atomic writes: always a whole file
+    assert not state["done"] and state["ga"]["generation"] == killed_at == 12
+    hooks.release("evolve.checkpoint")
     # resume: same command again
     resumed = _py(script, str(ckpt), str(tmp_path / "resumed.json"), "0")
     for p in (ref, resumed):
-        _, err = p.communicate(timeout=120)
+        _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err.decode()
     a = json.loads((tmp_path / "ref.json").read_text())
     b = json.loads((tmp_path / "resumed.json").read_text())
