@@ -391,7 +391,7 @@ def test_a_second_ctrl_c_stops_the_campaign_at_once(tmp_path, hooks, short_refs)
     hooks.wait("interrupt.first", proc)
     os.killpg(proc.pid, signal.SIGINT)
     rc, err = hooks.finish(proc)
-    assert rc == 130 and "runs finished now" not in err, err  # gone without unwinding
+    assert rc == 130 and "vpld-hw: stopped at once" in err and "runs finished now" not in err, err  # no unwinding
     hooks.wait_gone(proc.pid)  # its workers with it
     for s in (3, 4):
         assert json.loads(next(out.glob(f".work/*/seed-{s}/out/checkpoints/seed-{s}.json")).read_text())["ga"][

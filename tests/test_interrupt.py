@@ -150,7 +150,7 @@ def test_a_second_ctrl_c_stops_at_once(tmp_path, hooks, monkeypatch, case):
     hooks.wait("interrupt.first", proc)
     os.killpg(proc.pid, signal.SIGINT)
     rc, err = hooks.finish(proc)
-    assert rc == 130 and "vpld-hw: interrupted" not in err, err  # stopped where it was
+    assert rc == 130 and "vpld-hw: stopped at once" in err and "vpld-hw: interrupted" not in err, err
     hooks.wait_gone(proc.pid)
     assert json.loads(Path(held["path"]).read_text())["ga"]["generation"] == held["generation"]
     hooks.release(phase)

@@ -23,9 +23,9 @@ named phase appends a line to ``DIR/trace.jsonl`` (the phase, pid, arrival numbe
 phase tells), and if ``DIR/<phase>.pause`` exists the process's first arrival there (or the N-th,
 if the file holds ``N``; or the N-th of those whose details match, if it holds a JSON object such
 as ``{"n": 2, "seed": 4}``) writes ``DIR/<phase>.<pid>.json`` and waits until the pause file is
-removed (a signal still interrupts the wait). A test can so
-interrupt or kill a command at a state it can see, instead of guessing one from timing. Without
-the variable the hook costs one environment lookup.
+removed (a signal still interrupts the wait). A test can so interrupt or kill a command at a
+state it can see, instead of guessing one from timing. Without the variable the hook costs one
+environment lookup.
 """
 
 from __future__ import annotations
@@ -65,9 +65,9 @@ def _handler(signum: int, frame) -> None:
         for fn in list(_hard_stops):
             with contextlib.suppress(BaseException):
                 fn()
-        with contextlib.suppress(OSError):
-            if os.isatty(2):  # a progress bar hides the cursor until it stops, which it will not now
-                os.write(2, b"\x1b[?25h\nvpld-hw: stopped at once\n")
+        with contextlib.suppress(OSError):  # os.write: no lock a writer interrupted here may hold
+            # a progress bar hides a terminal's cursor until it stops, which it will not now
+            os.write(2, (b"\x1b[?25h" if os.isatty(2) else b"") + b"\nvpld-hw: stopped at once\n")
         os._exit(128 + _state["signal"])
     _state["signal"] = signum
     hook("interrupt.first", signal=signum)  # test-only: hold the first one's handling here
@@ -78,8 +78,8 @@ def _handler(signum: int, frame) -> None:
 def handling() -> Iterator[None]:
     """Within: SIGINT and SIGTERM stop the command as the module docstring says.
 
-    A no-op outside the main thread (a Dask worker's thread), in a process that :func:`delegate`
-    d, and when already active."""
+    A no-op outside the main thread (a Dask worker's thread), in a process that called
+    :func:`delegate`, and when already active."""
     if (_state["active"] or _state["delegated"]
             or threading.current_thread() is not threading.main_thread()):
         yield
