@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # the core's layers, lowest first; modules of one layer may import each other (no circles)
 LAYERS = (
     {"errors", "arch", "fe", "cbs", "evaluator", "cache", "resources", "taskconfig", "toolchain", "registry",
-     "measure", "data", ""},
+     "measure", "interrupt", "data", ""},
     {"soft", "evolve", "fixed", "ann", "bench"},  # the fixed-point model is built on soft's, the ANN on evolve's genomes
     {"gen", "driver"},
     {"cosim"},

@@ -63,6 +63,10 @@ def run_command(parser: argparse.ArgumentParser, argv) -> int:
     try:
         return args.func(args)
     except VpldError as err:
+        from .. import interrupt
+
+        if interrupt.requested():  # e.g. "the simulator went away": the interrupt stopped it
+            raise KeyboardInterrupt from err
         print(f"vpld-hw: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
