@@ -34,6 +34,7 @@ def test_no_generic_top_level_names_in_site_packages():
         assert "vpld_hw/platforms/__init__.py" in files
         assert "vpld_hw/cosim/harness.cpp" in files  # the bulk co-simulation harness is built on the user's machine
         assert "vpld_hw/cosim/bfm.cpp" in files  # so is the fast path's bus-functional model
+        assert "vpld_hw/cosim/ports.h" in files  # the header both include
 
 
 def test_package_is_imported_from_the_installation(repo):

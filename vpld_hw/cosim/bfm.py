@@ -34,7 +34,6 @@ import hashlib
 import json
 import os
 import select
-import shutil
 import signal
 import struct
 import subprocess
@@ -56,7 +55,9 @@ from ..errors import VpldError
 from .verilator import (
     check_compilers,
     compiler_version,
+    copy_harness,
     cpu_id,
+    harness_hash,
     have_lz4,
     reuse_runtime,
     run_logged,
@@ -192,7 +193,7 @@ def build_bfm(arch: Architecture, bus: str = "axi", *, fault: Any = None, trace:
     versions = tool_versions(env) + " " + compiler_version(env)
     key = hashlib.sha256("\0".join([
         arch.hw_hash, bus, fault.key() if fault else "-", generator_fingerprint(),
-        hashlib.sha256(HARNESS.read_bytes()).hexdigest(), versions, wave_format or "-",
+        harness_hash(HARNESS), versions, wave_format or "-",
         json.dumps(OPTIONS, sort_keys=True), cpu_id(),
     ]).encode()).hexdigest()[:16]
     tag = ("-" + fault.kind if fault else "") + ("-trace" if trace else "")
@@ -210,7 +211,7 @@ def build_bfm(arch: Architecture, bus: str = "axi", *, fault: Any = None, trace:
 
         pio_map = json.loads(regmap_path(hdl, bus, "pio").read_text()) if "pio" in buses else None
         (tmp / "bfm_top.h").write_text(_header(module, buses, wave_format, pio_map))
-        shutil.copy(HARNESS, tmp / "bfm.cpp")
+        copy_harness(HARNESS, tmp, "bfm.cpp")
         verilog = hdl / f"{module}.v"
         opt = OPT_TRACE if trace else (OPT_BIG if verilog.stat().st_size > BIG_VERILOG
                                        else OPT_ALL if bus == ALL_BUSES else OPT_FAST)

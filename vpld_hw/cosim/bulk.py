@@ -54,7 +54,9 @@ from ..gen.faults import Fault
 from .verilator import (
     check_compilers,
     compiler_version,
+    copy_harness,
     cpu_id,
+    harness_hash,
     have_lz4,
     reuse_runtime,
     run_logged,
@@ -299,7 +301,7 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
     versions = tool_versions(env) + " " + compiler_version(env)
     key = hashlib.sha256("\0".join([
         arch.hw_hash, fault.key() if fault else "-", generator_fingerprint(),
-        hashlib.sha256(HARNESS.read_bytes()).hexdigest(), versions, wave_format or "-", opt, runtime_opt,
+        harness_hash(HARNESS), versions, wave_format or "-", opt, runtime_opt,
         cpu_id() if "-march=native" in opt else "-",
     ]).encode()).hexdigest()[:16]
     tag = ("-fault" if fault else "") + ("-trace" if trace else "")
@@ -313,7 +315,7 @@ def build_bulk(arch: Architecture | str, *, fault: Fault | None = None, trace: b
         with _GEN_LOCK:  # Amaranth and its Yosys run in this process: one elaboration at a time
             module, text = probed_core_verilog(arch, fault=fault)
         (tmp / f"{module}.v").write_text(text)
-        shutil.copy(HARNESS, tmp / "harness.cpp")
+        copy_harness(HARNESS, tmp, "harness.cpp")
         (tmp / "bulk_top.h").write_text(_top_header(arch, module, wave_format))
         cmd = [
             "verilator", "--cc", "--exe",

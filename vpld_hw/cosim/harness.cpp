@@ -52,24 +52,7 @@ static const unsigned X_WORDS = (X_BITS + 31) / 32;
 static const unsigned Y_WORDS = (Y_BITS + 31) / 32;
 static const unsigned PROBE_WORDS = (PROBE_BITS + 31) / 32;
 
-// Port access for every width Verilator uses: CData/SData/IData (<= 32 bits),
-// QData (33..64), VlWide<N> (> 64 bits, N 32-bit words).
-static inline void put(CData& p, const uint32_t* w) { p = (CData)w[0]; }
-static inline void put(SData& p, const uint32_t* w) { p = (SData)w[0]; }
-static inline void put(IData& p, const uint32_t* w) { p = w[0]; }
-static inline void put(QData& p, const uint32_t* w) { p = (QData)w[0] | ((QData)w[1] << 32); }
-template <std::size_t N>
-static inline void put(VlWide<N>& p, const uint32_t* w) {
-    for (std::size_t i = 0; i < N; ++i) p[i] = w[i];
-}
-static inline void get(const CData& p, uint32_t* w) { w[0] = p; }
-static inline void get(const SData& p, uint32_t* w) { w[0] = p; }
-static inline void get(const IData& p, uint32_t* w) { w[0] = p; }
-static inline void get(const QData& p, uint32_t* w) { w[0] = (uint32_t)p; w[1] = (uint32_t)(p >> 32); }
-template <std::size_t N>
-static inline void get(const VlWide<N>& p, uint32_t* w) {
-    for (std::size_t i = 0; i < N; ++i) w[i] = p[i];
-}
+#include "ports.h"  // put / get: a port as 32-bit words
 
 static void die(const char* what) {
     std::fprintf(stderr, "harness: %s\n", what);

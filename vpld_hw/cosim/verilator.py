@@ -21,6 +21,7 @@ from ..errors import VpldError
 __all__ = ["check_compilers", "compiler_version", "cpu_id", "environ", "have_lz4", "reuse_runtime", "run_logged",
            "runtime_dir", "save_runtime", "tool_versions", "trace_args"]
 
+PORTS_H = Path(__file__).with_name("ports.h")  # included by every C++ harness
 RUNTIME_CACHE = "verilator-bulk"  # where the compiled run-time library is kept (the bulk harness put it there first)
 
 
@@ -151,3 +152,14 @@ def save_runtime(runtime: Path, obj_dir: Path) -> None:
         pass
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def harness_hash(harness: Path) -> str:
+    """The build key's part for a C++ harness: its text and the shared header it includes."""
+    return hashlib.sha256(harness.read_bytes() + b"\0" + PORTS_H.read_bytes()).hexdigest()
+
+
+def copy_harness(harness: Path, into: Path, name: str) -> Path:
+    """Put a C++ harness and the header it includes into a build directory."""
+    shutil.copy(PORTS_H, into / PORTS_H.name)
+    return Path(shutil.copy(harness, into / name))
