@@ -20,7 +20,7 @@ from vpld_hw.gen import regmap as regmap_mod
 from vpld_hw.gen.emit import LINT_WAIVERS, generate, verilog
 from vpld_hw.toolchain import verilator_env
 
-VARIANTS = ("axi", "avalon", "pio", "frozen")
+VARIANTS = ("axi", "avalon", "pio", "uart", "frozen")
 
 
 @pytest.fixture

@@ -58,7 +58,14 @@ def cmd_gen(args: argparse.Namespace) -> int:
             value=args.bus,
             expected="no --bus with --freeze",
         )
-    out = generate(arch, args.out, bus=bus, platform=args.platform, frozen=frozen, force=args.force)
+    uart = None
+    if getattr(args, "baud", None) is not None:
+        if bus != "uart":
+            raise VpldError("--baud sets the UART link", field="--baud", value=args.baud, expected="--bus uart too")
+        from ..gen.regmap import uart_link
+
+        uart = uart_link(args.baud)
+    out = generate(arch, args.out, bus=bus, platform=args.platform, frozen=frozen, force=args.force, uart=uart)
     if args.json:
         print(json.dumps({"out": str(out.out_dir), "module": out.module, "files": sorted(out.files)}, indent=2))
     else:
@@ -142,7 +149,7 @@ def cmd_drift(args: argparse.Namespace) -> int:
 def add_commands(groups: dict, arch_help: str) -> None:
     """Register the generator's subcommands."""
     from ..gen.emit import PLATFORMS
-    from ..gen.regmap import BUSES
+    from ..gen.regmap import ALL_BUSES, BUSES
 
     sub = groups["top"]
     s = sub.add_parser(
@@ -152,7 +159,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
         "or empty (or a previous output, with --force); it appears complete or not at all.",
     )
     s.add_argument("arch", help=arch_help)
-    s.add_argument("--bus", choices=BUSES, help="bus interface (default axi)")
+    s.add_argument("--bus", choices=ALL_BUSES, help="bus interface (default axi; uart: a serial link to a PC)")
+    s.add_argument("--baud", type=positive("--baud"), help="with --bus uart: the link's baud (default 115200)")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--platform", choices=PLATFORMS, help="also write a Quartus project for this board")
     s.add_argument("--freeze", metavar="CBS", help="emit a fixed circuit with this evolved CBS as constants "

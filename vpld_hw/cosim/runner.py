@@ -33,6 +33,7 @@ from .verilator import check_compilers, environ, tool_versions, trace_args
 TB_MODULE = "vpld_hw.cosim.tb_script"
 BUILD_OPTIONS = "public-depth-1"  # what _runner() changes in cocotb's build: part of the cache key
 BIG_VERILOG = 1_000_000  # bytes of generated Verilog above which the C++ is compiled without optimisation
+UART_SIM_BAUD = 3_125_000  # 25 MHz / 8: the co-simulation's UART link (the fewest clocks per bit the bridge takes)
 ALL_BUSES = "all"  # one model with the EHW behind every bus (vpld_hw.gen.top.MultiBusEHW)
 
 
@@ -59,23 +60,30 @@ class Build:
         return json.loads(self.regmap_path(bus).read_text())
 
 
-def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: bool = False) -> Build:
+def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: bool = False,
+          uart: dict | None = None) -> Build:
     """The cached Verilator build of ``arch`` behind ``bus`` (built if missing).
 
     ``fault`` (a :class:`vpld_hw.gen.faults.Fault`) builds a deliberately
     broken design for the mutation test; ``waves`` a build that records an FST
-    waveform (slower; the checker uses it to record failing vectors). Both are
-    part of the cache key.
+    waveform (slower; the checker uses it to record failing vectors). ``uart``:
+    the link of a ``bus="uart"`` build (:func:`vpld_hw.gen.regmap.uart_link`; the
+    co-simulation uses a fast one, few clocks per bit). All are part of the cache key.
     """
     from ..gen.emit import generator_fingerprint
     from ..toolchain import verilator_env
 
     env = verilator_env()
     check_compilers(env)
+    if bus == "uart" and uart is None:
+        from ..gen.regmap import uart_link
+
+        uart = uart_link()
     wave_format = ("fst" if trace_args(env) else "vcd") if waves else ""
     key = hashlib.sha256(
         "\0".join([arch.hw_hash, bus, generator_fingerprint(), tool_versions(env), BUILD_OPTIONS,
-                   "" if fault is None else fault.check(arch).key(), wave_format]).encode()
+                   "" if fault is None else fault.check(arch).key(), wave_format]
+                  + ([] if uart is None else [json.dumps(uart, sort_keys=True)])).encode()
     ).hexdigest()[:16]
     root = cache_dir("verilator")
     entry = root / f"{arch.name}-{bus}{'' if fault is None else '-' + fault.kind}{'-waves' if waves else ''}-{key}"
@@ -85,7 +93,7 @@ def build(arch: Architecture, bus: str = "axi", *, fault: Any = None, waves: boo
 
     with staged_dir(entry, replace=False) as tmp:
         hdl = tmp / "hdl"
-        module = write_hdl(arch, bus, hdl, fault)
+        module = write_hdl(arch, bus, hdl, fault, uart)
         from cocotb_tools.runner import VerilatorControlFile
 
         benv = dict(env)
@@ -132,14 +140,14 @@ def _runner():
     return PortsOnly()
 
 
-def write_hdl(arch: Architecture, bus: str, hdl: Path, fault: Any = None) -> str:
+def write_hdl(arch: Architecture, bus: str, hdl: Path, fault: Any = None, uart: dict | None = None) -> str:
     """What a Verilator build of ``arch`` behind ``bus`` compiles, written to ``hdl`` (new): the
     output of ``vpld-hw gen`` for one bus, or for ``bus="all"`` the multi-bus model; its module name."""
     if bus == ALL_BUSES:
         return _write_multibus(arch, hdl, fault)
     from ..gen.emit import generate
 
-    return generate(arch, hdl, bus=bus, fault=fault).module
+    return generate(arch, hdl, bus=bus, fault=fault, uart=uart).module
 
 
 def regmap_path(directory: Path, build_bus: str, bus: str) -> Path:
@@ -221,4 +229,51 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
                 raise VpldError("the simulation wrote no waveform", field="wave", value=str(wave),
                                 expected="a build made with waves=True")
             shutil.move(str(dumps[0]), wave)
+        return json.loads(result.read_text())
+
+
+TB_UART = "vpld_hw.cosim.tb_uart"
+
+
+def run_uart(b: Build, steps: list[dict[str, Any]], *, quiet_bytes: int = 64) -> list[dict]:
+    """Run the host's UART driver against a ``bus="uart"`` build over a bit-level simulated line.
+
+    ``steps``: see :mod:`vpld_hw.cosim.tb_uart` (``batch`` of ops through
+    :class:`~vpld_hw.driver.uart.UartBus`, ``raw`` bytes with optional framing errors,
+    ``evaluate`` through the VPLD driver). Returns one answer per step, then a summary
+    (``bad_stop_bits`` the host's UART saw, the ``error`` output at the end).
+    """
+    from cocotb_tools.runner import get_runner
+
+    from ..toolchain import verilator_env
+
+    if b.bus != "uart":
+        raise VpldError(field="bus", value=b.bus, expected="a uart build")
+    rm = b.regmap
+    env = verilator_env()
+    with tempfile.TemporaryDirectory(prefix="vpld-tb-uart-") as tmp:
+        plan = Path(tmp) / "plan.json"
+        result = Path(tmp) / "result.json"
+        plan.write_text(json.dumps({"link": rm["uart"], "clock_ns": round(1e9 / rm["uart"]["clock_hz"]),
+                                    "arch": b.arch.name, "regmap": rm, "steps": steps,
+                                    "quiet_bytes": quiet_bytes}))
+        with environ(env):
+            xml = get_runner("verilator").test(
+                test_module=TB_UART,
+                hdl_toplevel=b.module,
+                hdl_toplevel_lang="verilog",
+                build_dir=b.sim_dir,
+                test_dir=tmp,
+                extra_env={"VPLD_TB_PLAN": str(plan), "VPLD_TB_RESULT": str(result)},
+                results_xml=str(Path(tmp) / "results.xml"),
+                log_file=Path(tmp) / "sim.log",
+            )
+        failures = [
+            (tc.get("name"), (f.get("message") or "")[:500])
+            for tc in ET.parse(xml).getroot().iter("testcase")
+            for f in list(tc.iter("failure")) + list(tc.iter("error"))
+        ]
+        if failures or not result.exists():
+            log = (Path(tmp) / "sim.log").read_text()[-3000:] if (Path(tmp) / "sim.log").exists() else ""
+            raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=b.module)
         return json.loads(result.read_text())

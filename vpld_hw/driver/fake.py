@@ -52,7 +52,7 @@ import numpy as np
 
 from .bus import MASK32, AsyncBus, Bus
 
-__all__ = ["AsyncFakeBus", "FakeRegisterFile"]
+__all__ = ["AsyncFakeBus", "FakeRegisterFile", "FakeSerialPort", "FakeUartBridge"]
 
 EvaluateFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -259,3 +259,155 @@ class AsyncFakeBus(AsyncBus):
 
     async def _write32(self, offset: int, value: int, strobe: int) -> str:
         return self.fake.transact_write(offset, value, strobe)
+
+
+class FakeUartBridge:
+    """The UART bridge of ``vpld-hw gen --bus uart`` in software: request bytes in, answer bytes out.
+
+    The frame semantics of :mod:`vpld_hw.driver.uart` (SLIP framing, CRC, the frame errors,
+    the abort state) over a :class:`FakeRegisterFile` (the register semantics): the reference
+    the generated bridge is co-simulated against, byte for byte. Line-level rules, as the
+    hardware has them: an END ends a frame (frames of no bytes are ignored); ESC then 0xDC / 0xDD
+    store 0xC0 / 0xDB, ESC then any other byte stores that byte and marks the frame
+    ``link_error``; a byte with a UART framing error is dropped and marks the frame; bytes past
+    ``max_frame`` are not stored (``bad_length``). Frames are answered when they end: the
+    bridge's buffer never overruns here (the host's window keeps the hardware's from it too).
+    """
+
+    def __init__(self, regs: FakeRegisterFile, limits: dict | None = None) -> None:
+        from .uart import LIMITS
+
+        self.regs = regs
+        self.max_frame = int({**LIMITS, **(limits or {})}["max_frame"])
+        self.abort = False
+        self.frames = 0
+        self._buf = bytearray()
+        self._esc = self._link = False
+        self._received = 0
+
+    def feed(self, data: bytes, framing_errors: set[int] | frozenset = frozenset()) -> bytes:
+        """The line's bytes (those at the indices in ``framing_errors`` arrive with a framing error)
+        -> the answer bytes (escaped, each answer ended by END)."""
+        from .uart import END, ESC, ESC_END, ESC_ESC, slip
+
+        out = bytearray()
+        for k, b in enumerate(data):
+            if k in framing_errors:
+                self._link = True
+                continue
+            if b == END:
+                if self._esc:
+                    self._link = True
+                if self._received:
+                    out += slip(self.frame(bytes(self._buf), link_error=self._link, received=self._received))
+                self._buf.clear()
+                self._esc = self._link = False
+                self._received = 0
+                continue
+            if self._esc:
+                self._esc = False
+                if b == ESC_END:
+                    b = END
+                elif b == ESC_ESC:
+                    b = ESC
+                else:
+                    self._link = True
+            elif b == ESC:
+                self._esc = True
+                continue
+            self._received += 1
+            if len(self._buf) < self.max_frame:
+                self._buf.append(b)
+        return bytes(out)
+
+    def frame(self, raw: bytes, *, link_error: bool = False, received: int | None = None) -> bytes:
+        """The unescaped answer to one received frame (``raw``: its stored bytes)."""
+        from .uart import FLAG_START, OP_READ, OP_WRITE, answer_bytes, crc16
+
+        self.frames += 1
+        received = len(raw) if received is None else received
+        seq = raw[0] if raw else 0
+        status = None
+        if link_error:
+            status = "link_error"
+        elif received > self.max_frame or len(raw) < 4:
+            status = "bad_length"
+        elif crc16(raw) != 0:
+            status = "bad_crc"
+        else:
+            body, pos, ops = raw[:-2], 2, []
+            while pos < len(body) and status is None:
+                code = body[pos]
+                if code != OP_READ and code >> 4 != OP_WRITE >> 4:
+                    status = "bad_op"
+                elif pos + 4 > len(body):
+                    status = "bad_length"
+                else:
+                    n = body[pos + 1] + 1
+                    offset = body[pos + 2] | body[pos + 3] << 8
+                    data = body[pos + 4 : pos + 4 + 4 * n] if code != OP_READ else b""
+                    pos += 4 + len(data)
+                    if code != OP_READ and len(data) < 4 * n:
+                        status = "bad_length"
+                    ops.append((code, n, offset, data))
+        if status is not None:
+            self.abort = True
+            return answer_bytes(seq, [], status, 0)
+        if raw[1] & FLAG_START:
+            self.abort = False
+        if self.abort:
+            return answer_bytes(seq, [], "aborted", 0)
+        words, done, status = [], 0, "okay"
+        for code, n, offset, data in ops:
+            for k in range(n):
+                off = offset + 4 * k
+                if code == OP_READ:
+                    value, resp = self.regs.transact_read(off)
+                    if resp == "okay":
+                        words.append(value)
+                else:
+                    resp = self.regs.transact_write(off, int.from_bytes(data[4 * k : 4 * k + 4], "little"), code & 0xF)
+                if resp != "okay":
+                    status = resp
+                    break
+                done += 1
+            if status != "okay":
+                break
+        if status != "okay":
+            self.abort = True
+        return answer_bytes(seq, words, status, done)
+
+
+class FakeSerialPort:
+    """A pyserial-like port whose far end is a :class:`FakeUartBridge` (``write``, ``read``, ``in_waiting``)."""
+
+    def __init__(self, bridge: FakeUartBridge) -> None:
+        self.bridge = bridge
+        self.port = "fake-uart"
+        self._rx = bytearray()
+        self.written = bytearray()  # every byte the host wrote
+        self.received = bytearray()  # every byte the bridge answered
+
+    def write(self, data: bytes) -> int:
+        self.written += data
+        answer = self.bridge.feed(bytes(data))
+        self.received += answer
+        self._rx += answer
+        return len(data)
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self._rx)
+
+    def read(self, n: int = 1) -> bytes:
+        out = bytes(self._rx[:n])
+        del self._rx[:n]
+        return out
+
+    def close(self) -> None:
+        pass
+
+    @classmethod
+    def for_arch(cls, arch: Any, **options: Any) -> FakeSerialPort:
+        """The port of a software ``vpld-hw gen ARCH --bus uart`` board."""
+        return cls(FakeUartBridge(FakeRegisterFile.for_arch(arch, "uart", **options)))

@@ -36,7 +36,9 @@ LINT_WAIVERS = Path(__file__).with_name("lint_waivers.vlt")
 def generator_fingerprint() -> str:
     """sha256 over the generator's own sources: a changed generator means new HDL."""
     h = hashlib.sha256()
-    for p in sorted(Path(__file__).parent.glob("*.py")) + [LINT_WAIVERS]:
+    # the UART bridge takes its protocol constants from the host driver's module
+    uart_protocol = Path(__file__).parent.parent / "driver" / "uart.py"
+    for p in sorted(Path(__file__).parent.glob("*.py")) + [LINT_WAIVERS, uart_protocol]:
         if p.exists():
             h.update(p.name.encode())
             h.update(p.read_bytes())
@@ -44,7 +46,7 @@ def generator_fingerprint() -> str:
 
 
 def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None,
-            fault: Fault | None = None) -> tuple[str, str]:
+            fault: Fault | None = None, uart: dict | None = None) -> tuple[str, str]:
     """(module name, Verilog text) from Amaranth's back end (its bundled Yosys).
 
     ``fault`` builds a deliberately broken design for the mutation test.
@@ -57,7 +59,7 @@ def verilog(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None,
         name = frozen_module_name(arch)
         top = FrozenEHW(arch, frozen.flat.tolist())
     else:
-        rm = regmap_mod.build(arch, bus)
+        rm = regmap_mod.build(arch, bus, uart=uart)
         name = module_name(rm)
         top = EHW(rm, fault=fault)
     return name, back.convert(top, name=name, emit_src=False)
@@ -167,16 +169,22 @@ def generate(
     frozen: CBS | None = None,
     force: bool = False,
     fault: Fault | None = None,
+    uart: dict | None = None,
 ) -> Output:
     """Write the EHW for ``arch`` to ``out``; see the module docstring.
 
-    ``fault`` is for the mutation test only (the manifest records it).
+    ``fault`` is for the mutation test only (the manifest records it). ``uart``: the link
+    of a ``bus="uart"`` design (:func:`vpld_hw.gen.regmap.uart_link`; default 115,200 baud
+    at 25 MHz).
     """
     out = Path(out)
-    if bus not in regmap_mod.BUSES:
-        raise VpldError(field="--bus", value=bus, expected=" or ".join(regmap_mod.BUSES))
+    if bus not in regmap_mod.ALL_BUSES:
+        raise VpldError(field="--bus", value=bus, expected=" or ".join(regmap_mod.ALL_BUSES))
     if platform is not None and platform not in PLATFORMS:
         raise VpldError(field="--platform", value=platform, expected=" or ".join(PLATFORMS))
+    if platform is not None and bus in regmap_mod.SERIAL_BUSES:
+        raise VpldError("the DE10-Nano project puts the EHW on the HPS bridge", field="--bus", value=bus,
+                        expected=f"{' or '.join(regmap_mod.BUSES)} with --platform {platform}")
     if frozen is not None:
         if frozen.arch.hash != arch.hash:
             raise VpldError(
@@ -193,7 +201,8 @@ def generate(
                 expected="no --platform with --freeze (instantiate the frozen module in your own design)",
             )
     _check_out_dir(out, force)
-    rm = None if frozen is not None else regmap_mod.build(arch, bus)  # raises on maps that do not fit
+    # raises on maps that do not fit
+    rm = None if frozen is not None else regmap_mod.build(arch, bus, uart=uart)
 
     with staged_dir(out) as tmp:
         result = _write_all(arch, tmp, bus, platform, frozen, rm, fault)
@@ -202,7 +211,7 @@ def generate(
 
 
 def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output:
-    name, text = verilog(arch, bus, frozen=frozen, fault=fault)
+    name, text = verilog(arch, bus, frozen=frozen, fault=fault, uart=None if rm is None else rm.uart)
     res = Output(tmp, module=name)
 
     def put(rel: str, data: str) -> None:
@@ -214,6 +223,8 @@ def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output
     put(f"{name}.v", text)
     put("lint_waivers.vlt", LINT_WAIVERS.read_text())
     options: dict = {"bus": None if frozen is not None else bus, "platform": platform}
+    if rm is not None and rm.uart is not None:
+        options["uart"] = dict(rm.uart)
     if fault is not None:
         options["fault"] = fault.describe()  # a deliberately broken design (mutation test)
     if frozen is not None:
@@ -222,9 +233,10 @@ def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output
     else:
         put("regmap.json", regmap_mod.dumps(rm))
         put(f"{name}_regmap.h", rm.c_header())
-        from .hwtcl import hw_tcl
+        if bus not in regmap_mod.SERIAL_BUSES:  # a Platform Designer component only on the HPS buses
+            from .hwtcl import hw_tcl
 
-        put(f"{name}_hw.tcl", hw_tcl(rm, ports(rm), name, [f"{name}.v"]))
+            put(f"{name}_hw.tcl", hw_tcl(rm, ports(rm), name, [f"{name}.v"]))
         if platform is not None:
             from .quartus import write_quartus_project
 

@@ -83,12 +83,24 @@ def pio_ports(regmap: RegMap) -> list[Port]:
     ]
 
 
+def uart_ports() -> list[Port]:
+    """The UART bridge's pins: the serial line (8N1) and two status outputs (LEDs on a board)."""
+    return [
+        Port("uart_rx", "in", 1, "uart", "rx"),
+        Port("uart_tx", "out", 1, "uart", "tx"),
+        Port("busy", "out", 1, "uart", "busy"),
+        Port("error", "out", 1, "uart", "error"),
+    ]
+
+
 def ports(regmap: RegMap) -> list[Port]:
     """Every top-level port of the component for ``regmap.bus``, clock and reset first."""
     if regmap.bus == "axi":
         bus = axi_ports(regmap.addr_bits)
     elif regmap.bus == "avalon":
         bus = avalon_ports(regmap.addr_bits)
+    elif regmap.bus == "uart":
+        bus = uart_ports()
     else:
         bus = pio_ports(regmap)
     return _clock_reset() + bus

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from ..arch import Architecture
@@ -37,7 +37,9 @@ from ..errors import VpldError
 MAGIC = 0x56504C44  # "VPLD"
 VERSION = (1, 0)  # major changes break drivers; minor ones only add registers
 SCHEMA = "vpld-hw/regmap/1"
-BUSES = ("axi", "avalon", "pio")
+BUSES = ("axi", "avalon", "pio")  # the memory-mapped buses of the DE10-Nano's HPS
+SERIAL_BUSES = ("uart",)  # a serial link from a host PC (vpld_hw.driver.uart): the AXI register layout behind it
+ALL_BUSES = BUSES + SERIAL_BUSES
 MAX_SPAN = 1 << 16  # one component's window in the 2 MiB lightweight bridge
 IN_BASE = 0x040
 WINDOW_ALIGN = 0x40
@@ -82,6 +84,7 @@ class RegMap:
     out_base: int
     cbs_base: int
     span: int  # bytes, a power of two
+    uart: dict | None = field(default=None, compare=False)  # bus "uart": the link's parameters (see uart_link)
 
     @property
     def addr_bits(self) -> int:
@@ -164,6 +167,7 @@ class RegMap:
                 for f in a.fields
             ],
             "cbs_slices": [asdict(s) for s in self.cbs_slices()],
+            **({"uart": dict(self.uart)} if self.uart is not None else {}),
         }
 
     def c_header(self) -> str:
@@ -216,7 +220,39 @@ def _words(arch: Architecture, signals: int) -> int:
     return signals if arch.hardware.fixed else math.ceil(signals / 32)
 
 
-def build(arch: Architecture, bus: str = "axi") -> RegMap:
+UART_CLOCK_HZ = 25_000_000  # the ULX3S's oscillator, the bridge's default fabric clock
+UART_MIN_CLOCKS_PER_BIT = 8
+UART_MAX_BAUD_ERROR = 0.02  # 8N1 tolerates a few per cent between the two ends; keep ours within 2 %
+
+
+def uart_link(baud: int | None = None, clock_hz: int = UART_CLOCK_HZ) -> dict:
+    """The UART link of a ``uart`` map: baud, fabric clock, clocks per bit (the bridge's divisor), limits.
+
+    A baud the fabric clock cannot divide within 2 % (or with fewer than 8 clocks per bit) is refused."""
+    from ..driver.uart import BITS_PER_BYTE, DEFAULT_BAUD, LIMITS, PROTOCOL
+
+    baud = DEFAULT_BAUD if baud is None else baud
+    if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+        raise VpldError(field="--baud", value=baud, expected="a positive integer (bits per second)")
+    if isinstance(clock_hz, bool) or not isinstance(clock_hz, int) or clock_hz <= 0:
+        raise VpldError(field="clock_hz", value=clock_hz, expected="a positive integer (Hz)")
+    cpb = round(clock_hz / baud)
+    err = (clock_hz / max(cpb, 1) - baud) / baud
+    if cpb < UART_MIN_CLOCKS_PER_BIT or abs(err) > UART_MAX_BAUD_ERROR:
+        fits = sorted({b for b in (115200, 230400, 460800, 921600, 1_000_000, 1_500_000, 2_000_000, 3_000_000)
+                       if round(clock_hz / b) >= UART_MIN_CLOCKS_PER_BIT
+                       and abs(clock_hz / round(clock_hz / b) - b) / b <= UART_MAX_BAUD_ERROR})
+        raise VpldError(
+            f"{clock_hz / 1e6:g} MHz / {baud} = {clock_hz / baud:.2f} clocks per bit"
+            + (f" ({100 * err:+.1f} % off)" if cpb >= UART_MIN_CLOCKS_PER_BIT else ""),
+            field="--baud", value=baud,
+            expected=f"a baud within {100 * UART_MAX_BAUD_ERROR:g} % of {clock_hz / 1e6:g} MHz / n, n >= "
+                     f"{UART_MIN_CLOCKS_PER_BIT} (e.g. {', '.join(map(str, fits))})")
+    return {"protocol": PROTOCOL, "baud": baud, "clock_hz": clock_hz, "clocks_per_bit": cpb,
+            "actual_baud": clock_hz / cpb, "baud_error": err, "bits_per_byte": BITS_PER_BYTE, **LIMITS}
+
+
+def build(arch: Architecture, bus: str = "axi", *, uart: dict | None = None) -> RegMap:
     """The register map of ``arch`` behind ``bus``.
 
     For ``pio`` there is no register block in the component: each register is
@@ -226,8 +262,12 @@ def build(arch: Architecture, bus: str = "axi") -> RegMap:
     1-bit PIO whose rising edge commits, and the PIO cores holding CBS words
     are the shadow CBS.
     """
-    if bus not in BUSES:
-        raise VpldError(field="bus", value=bus, expected=" or ".join(BUSES))
+    if bus not in ALL_BUSES:
+        raise VpldError(field="bus", value=bus, expected=" or ".join(ALL_BUSES))
+    if uart is not None and bus != "uart":
+        raise VpldError("only a uart map has link parameters", field="bus", value=bus, expected="uart")
+    if bus == "uart" and uart is None:
+        uart = uart_link()
     if bus == "pio":
         return _build_pio(arch)
     hw = arch.hardware
@@ -272,7 +312,7 @@ def build(arch: Architecture, bus: str = "axi") -> RegMap:
     window("in", "IN", IN_BASE, n_in, arch.inputs, "rw", "input vector")
     window("out", "OUT", out_base, n_out, arch.outputs, "ro", "output vector")
     window("cbs", "CBS", cbs_base, n_cbs, arch.cbs_bits, "rw", "shadow CBS word (live after COMMIT)")
-    return RegMap(arch, bus, tuple(regs), IN_BASE, out_base, cbs_base, span)
+    return RegMap(arch, bus, tuple(regs), IN_BASE, out_base, cbs_base, span, uart)
 
 
 PIO_STRIDE = 0x10  # an Altera PIO core occupies 4 registers

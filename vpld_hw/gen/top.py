@@ -55,12 +55,17 @@ class EHW(wiring.Component):
             return m
         regs = m.submodules.regs = RegisterFile(rm)
         m.d.comb += [core.cbs.eq(regs.cbs), core.x.eq(regs.x), regs.y.eq(core.y)]
-        adapter = m.submodules.bus = AxiSlave(rm.addr_bits) if rm.bus == "axi" else AvalonSlave(rm.addr_bits)
+        if rm.bus == "uart":
+            from .uart import UartBridge
+
+            adapter = m.submodules.bus = UartBridge(rm)
+        else:
+            adapter = m.submodules.bus = AxiSlave(rm.addr_bits) if rm.bus == "axi" else AvalonSlave(rm.addr_bits)
         connect_access(m, adapter, regs)
         for p in self.port_list:
             if p.interface in ("clock", "reset"):
                 continue
-            outer, inner = getattr(self, p.name), getattr(adapter, p.role)
+            outer, inner = getattr(self, p.name), getattr(adapter, p.role if rm.bus != "uart" else p.name)
             m.d.comb += (inner.eq(outer) if p.direction == "in" else outer.eq(inner))
         return m
 
