@@ -293,3 +293,46 @@ def test_uart_bridge_cosim_equals_the_software_bridge():
     want = reference_evaluator(arch).evaluate(configs, np.asarray(steps[-1]["evaluate"]["inputs"]))
     assert hw[-2]["outputs"] == want.tolist()
     assert fake[12]["counts"]["frames"] > 2 and hw[12]["error"]["offset"] == 0x3
+
+
+def test_ehw_sim_over_uart_equals_the_soft_model():
+    """The ehw-sim backend on the uart bus: the simulator serves the host's VpldDriver over UartBus
+    on the simulated line; the outputs equal the soft model's and the costs count the line's bytes."""
+    from vpld_hw.backends import open_evaluator
+    from vpld_hw.soft import compile
+
+    arch = resolve("hexapod-5-5")
+    rng = np.random.default_rng(4)
+    configs, x = V.random_population(arch, 3, rng), rng.integers(0, 2, (5, arch.inputs))
+    with open_evaluator(arch, "ehw-sim", bus="uart") as ev:
+        assert ev.master == "cocotb" and ev.model == "bus"
+        np.testing.assert_array_equal(ev.evaluate(configs, x), compile(arch).evaluate(configs, x))
+        tot = ev.totals()
+    assert tot["bus"] == "uart" and tot["frames"] >= 1
+    # every access is on the line: at least an op header (4 bytes) per access out, 4 bytes per read back
+    assert tot["bytes_out"] >= 4 * (tot["bus_reads"] + tot["bus_writes"]) and tot["bytes_in"] >= 4 * tot["bus_reads"]
+    # a byte is 10 bits of clocks_per_bit clocks: the simulated clocks are at least the longer direction's
+    assert tot["cycles"] >= 80 * max(tot["bytes_out"], tot["bytes_in"])
+    with pytest.raises(VpldError, match="master"):
+        open_evaluator(arch, "ehw-sim", bus="uart", master="fast").__enter__()
+
+
+@pytest.mark.slow
+def test_hexapod_evolution_over_uart_is_identical_to_soft():
+    """A seeded hexapod evolution (generation 0 and one more) with the EHW behind the UART link
+    in the loop: the same best fitness per generation and the same genome as in software."""
+    from vpld_hw.tasks.hexapod.config import load_config
+    from vpld_hw.tasks.hexapod.controllers import make_controller, resolve_arch
+    from vpld_hw.tasks.hexapod.evolution import evolve_leg
+
+    from vpld_hw.backends import open_evaluator
+
+    cfg = load_config()
+    arch = resolve_arch("5-5")
+    with open_evaluator(arch, "ehw-sim", bus="uart") as ev:
+        hw = evolve_leg(make_controller("vpld", cfg, arch, evaluator=ev), cfg, 5, max_generations=1)
+        tot = ev.totals()
+    sw = evolve_leg(make_controller("vpld", cfg, "5-5"), cfg, 5, max_generations=1)
+    assert hw.best_fitness_per_generation == sw.best_fitness_per_generation
+    assert all(np.array_equal(hw.best_genome[k], sw.best_genome[k]) for k in sw.best_genome)
+    assert tot["configs"] == hw.counts["configs"] and tot["bytes_out"] > 0

@@ -5,7 +5,7 @@
   fixed-point hardware (inputs rounded to the architecture's Q format, outputs
   decoded back to floats); a digital architecture is the same as ``soft``;
 * ``ehw-sim``: the generated EHW simulated by Verilator under cocotb, driven
-  through its bus (``bus="axi" | "avalon" | "pio"``); bit-identical to
+  through its bus (``bus="axi" | "avalon" | "pio" | "uart"``); bit-identical to
   ``soft`` for digital architectures and to ``soft-fixed`` for float ones.
 
 Backends that hold a process open (``ehw-sim``) must be closed, so callers use
@@ -22,9 +22,11 @@ import numpy as np
 from .arch import Architecture
 from .errors import VpldError
 from .evaluator import Evaluator, check_inputs
-from .gen.regmap import BUSES
+from .gen.regmap import BUSES, SERIAL_BUSES
 
-__all__ = ["BACKENDS", "BUSES", "FixedFloatEvaluator", "open_evaluator", "evaluate_pairs", "reference_backend"]
+EHW_BUSES = BUSES + SERIAL_BUSES  # what the ehw-sim backend takes: the HPS buses and the UART link
+
+__all__ = ["BACKENDS", "BUSES", "EHW_BUSES", "FixedFloatEvaluator", "open_evaluator", "evaluate_pairs", "reference_backend"]
 
 BACKENDS = ("soft", "soft-fixed", "ehw-sim")
 
@@ -59,8 +61,8 @@ def reference_backend(arch: Architecture) -> str:
 def _check(backend: str, bus: str) -> None:
     if backend not in BACKENDS:
         raise VpldError(field="backend", value=backend, expected=" | ".join(BACKENDS))
-    if bus not in BUSES:
-        raise VpldError(field="bus", value=bus, expected=" | ".join(BUSES))
+    if bus not in EHW_BUSES:
+        raise VpldError(field="bus", value=bus, expected=" | ".join(EHW_BUSES))
 
 
 @contextmanager

@@ -74,7 +74,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
 
 
 def add_commands(groups: dict, arch_help: str) -> None:
-    from ...backends import BACKENDS, BUSES
+    from ...backends import BACKENDS, EHW_BUSES
 
     e = groups["evolve"].add_parser("example", help="the example VPLD 8-5 evolved into a 4-bit adder (a task "
                                                     "plugin to copy)")
@@ -88,7 +88,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
                    help="checkpoint every K generations into OUT/checkpoints (a rerun resumes from them)")
     e.add_argument("--backend", default="soft", choices=BACKENDS, help="where the VPLD runs")
-    e.add_argument("--bus", default="axi", choices=BUSES, help="bus of --backend ehw-sim")
+    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim")
     ehw_master_option(e)
     no_plots_option(e)
     e.set_defaults(func=cmd_evolve)

@@ -128,7 +128,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     ``groups`` maps "evolve", "validate", "bench" (and "top") to argparse
     sub-parser groups; every task module adds its own ``<verb> <task>`` parser.
     """
-    from ...backends import BACKENDS, BUSES
+    from ...backends import BACKENDS, EHW_BUSES
     e = groups["evolve"].add_parser("hexapod", help="hexapod gait: ground and air phases (thesis 4.1)")
     e.add_argument("--controller", required=True, choices=("vpld", "ann"))
     e.add_argument("--arch", help="VPLD architecture: 5-5, 10-5, 20-5, 8-8-8-8-5, or " + arch_help)
@@ -143,7 +143,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--config", default=None, help="task config TOML (default: the shipped tasks/hexapod/task.toml)")
     e.add_argument("--backend", default="soft", choices=BACKENDS,
                    help="VPLD units on the software VPLD (soft) or on the co-simulated EHW through its bus (ehw-sim)")
-    e.add_argument("--bus", default="axi", choices=BUSES, help="bus of --backend ehw-sim")
+    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim")
     ehw_master_option(e)
     no_plots_option(e)
     e.set_defaults(func=cmd_evolve)

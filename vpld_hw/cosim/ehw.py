@@ -65,7 +65,7 @@ from ..cbs import check_configs
 from ..errors import VpldError
 from ..evaluator import check_inputs
 
-BUS_DRIVERS = ("axi", "axi-lite", "avalon", "pio")
+BUS_DRIVERS = ("axi", "axi-lite", "avalon", "pio", "uart")
 # Who clocks the bus transactions: the C++ bus master inside the Verilator model
 # (fast, the default) or the per-clock cocotb masters.
 MASTERS = ("fast", "cocotb")
@@ -82,9 +82,12 @@ def resolve_master(master: str | None, driver: str | None = None) -> str:
     """``master`` checked; None: cocotb for cocotbext-axi's ``axi-lite`` driver (a cocotb master), else
     ``$VPLD_HW_EHW_MASTER`` or ``fast``."""
     if master is None:
-        master = "cocotb" if driver == "axi-lite" else os.environ.get(MASTER_ENV) or "fast"
+        master = "cocotb" if driver in ("axi-lite", "uart") else os.environ.get(MASTER_ENV) or "fast"
     if master not in MASTERS:
         raise VpldError(field="master", value=master, expected=" | ".join(MASTERS))
+    if master == "fast" and driver == "uart":
+        raise VpldError("the UART link is simulated under cocotb (the host's UartBus over a serial line)",
+                        field="master", value=master, expected="cocotb with the uart bus")
     if master == "fast" and driver == "axi-lite":
         raise VpldError("cocotbext-axi's AXI-Lite master is a cocotb master", field="driver", value=driver,
                         expected="axi with the fast master, or master cocotb")
@@ -107,6 +110,9 @@ class EhwCost:
     sim_wall_s: float
     sim_cpu_s: float  # CPU time of the simulator process: steadier than wall time on a shared machine
     wall_s: float
+    frames: int = 0  # the uart bus: frames, and bytes on the line each way (escapes and ENDs included)
+    bytes_out: int = 0
+    bytes_in: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -117,7 +123,7 @@ class CostLog(list):
     generation of an evolution, so it must not add up the whole list each time."""
 
     KEYS = ("configs", "vectors", "bus_reads", "bus_writes", "waited_clocks", "cycles", "commits",
-            "sim_wall_s", "sim_cpu_s", "wall_s")
+            "sim_wall_s", "sim_cpu_s", "wall_s", "frames", "bytes_out", "bytes_in")
 
     def __init__(self) -> None:
         super().__init__()
@@ -176,7 +182,7 @@ class CostLog(list):
 class EhwSimEvaluator:
     """Evaluator protocol over the co-simulated EHW (``backend = "ehw-sim"``).
 
-    ``bus``: which generated top level (axi, avalon, pio); ``master``: ``"fast"``
+    ``bus``: which generated top level (axi, avalon, pio, uart); ``master``: ``"fast"``
     (the C++ bus master inside the Verilator model, the default) or
     ``"cocotb"`` (the per-clock cocotb masters); ``driver``: which cocotb master
     drives it (for ``axi``: ``"axi"``, our AXI3 master, or ``"axi-lite"``,
@@ -212,6 +218,11 @@ class EhwSimEvaluator:
         self.harness = None  # the fast path's BfmProcess
         self._run_dir = None
         t0 = time.perf_counter()
+        if bus == "uart":  # not in the multi-bus model: its own top level
+            if model == ALL_BUSES:
+                raise VpldError("the multi-bus model has no UART bridge", field="model", value=model,
+                                expected="'bus' with the uart bus")
+            model = "bus"
         model = model or os.environ.get(MODEL_ENV, "bus")
         if model not in ("bus", ALL_BUSES):
             raise VpldError(field="model", value=model, expected=f"'bus' (the generated top level) or '{ALL_BUSES}'")
@@ -223,9 +234,14 @@ class EhwSimEvaluator:
             self.build_seconds = time.perf_counter() - t0
             self._start_fast(min(start_timeout, 60.0), timeout or BATCH_TIMEOUT)
         else:
-            from .runner import build
+            from .runner import UART_SIM_BAUD, build
 
-            self.build = build(arch, bus if model == "bus" else ALL_BUSES, fault=fault)
+            if bus == "uart":  # a fast link (8 clocks per bit): the bytes on the line are what costs
+                from ..gen.regmap import uart_link
+
+                self.build = build(arch, bus, fault=fault, uart=uart_link(UART_SIM_BAUD))
+            else:
+                self.build = build(arch, bus if model == "bus" else ALL_BUSES, fault=fault)
             self.build_seconds = time.perf_counter() - t0
             self._start(start_timeout)
 
@@ -351,6 +367,7 @@ class EhwSimEvaluator:
         self.calls.append(EhwCost(
             self.backend, self.driver, P, N, cost["reads"], cost["writes"], cost["waited_clocks"],
             cost["cycles"], cost["commits"], cost["sim_wall_s"], cost["sim_cpu_s"], time.perf_counter() - t0,
+            cost.get("frames", 0), cost.get("bytes_out", 0), cost.get("bytes_in", 0),
         ))
         return value
 

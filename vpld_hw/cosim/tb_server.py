@@ -50,13 +50,18 @@ async def serve(dut):
         regmap = json.load(fh)
     kind = os.environ["VPLD_SIM_DRIVER"]
 
-    Clock(dut.clk, CLOCK_NS, unit="ns").start()
-    dut.rst.value = 1
-    bus = make_bus(dut, kind, regmap)
-    await bus.wait(3)
-    dut.rst.value = 0
-    await bus.wait(1)
-    drv = AsyncVpldDriver(bus, regmap, backend="ehw-sim")
+    if kind == "uart":  # the host's blocking UART driver over a simulated serial line
+        from .tb_uart import start_uart
+
+        bus, drv = await start_uart(dut, regmap)
+    else:
+        Clock(dut.clk, CLOCK_NS, unit="ns").start()
+        dut.rst.value = 1
+        bus = make_bus(dut, kind, regmap)
+        await bus.wait(3)
+        dut.rst.value = 0
+        await bus.wait(1)
+        drv = AsyncVpldDriver(bus, regmap, backend="ehw-sim")
     try:
         conn.send(("ready", await drv.check_identity(), {}))
     except DriverError as err:

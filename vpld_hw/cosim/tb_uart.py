@@ -31,11 +31,11 @@ import os
 import cocotb
 from cocotb.clock import Clock
 from cocotb.task import bridge, resume
-from cocotb.triggers import ClockCycles, Event, FallingEdge, First, RisingEdge, Timer
+from cocotb.triggers import ClockCycles, Edge, Event, FallingEdge, First, RisingEdge, Timer
 from cocotb.utils import get_sim_time
 
 from ..driver.bus import BusError, Read, Wait, Write
-from ..driver.uart import LinkError, UartBus
+from ..driver.uart import END, LinkError, UartBus
 
 
 class SerialLine:
@@ -77,31 +77,51 @@ class SerialLine:
                 await Timer(self.clock_ns // 2, unit="ns")  # between edges: no race with the sampling edge
                 continue
             byte, ferr = self.out.popleft()
-            rx.value = 0
-            await Timer(self.bit_ns, unit="ns")
-            for i in range(8):
-                rx.value = (byte >> i) & 1
-                await Timer(self.bit_ns, unit="ns")
-            rx.value = 0 if ferr else 1
-            await Timer(self.bit_ns, unit="ns")
-            if ferr:  # back to idle for a bit, so the receiver sees the line high again
-                rx.value = 1
-                await Timer(self.bit_ns, unit="ns")
+            bits = [0] + [(byte >> i) & 1 for i in range(8)] + [0 if ferr else 1] + ([1] if ferr else [])
+            k = 0
+            while k < len(bits):  # one timer per run of equal bits: the line only changes between runs
+                run = 1
+                while k + run < len(bits) and bits[k + run] == bits[k]:
+                    run += 1
+                rx.value = bits[k]
+                await Timer(run * self.bit_ns, unit="ns")
+                k += run
             self.sent += 1
 
     async def _receive_loop(self) -> None:
+        """Decode ``uart_tx`` from its edges: after a start bit's falling edge, the level of the line at
+        the middle of each bit follows from the edges seen before that time (a UART's samples,
+        without waking up per bit)."""
         tx = self.dut.uart_tx
+        edge = Edge(tx)
         while True:
             await FallingEdge(tx)
-            await Timer(self.bit_ns // 2, unit="ns")
-            if int(tx.value):
-                continue  # not a start bit
+            t0 = get_sim_time("ns")
+            changes = []  # (time, level after) within the byte
+            end = t0 + self.bit_ns * 19 // 2  # the middle of the stop bit
+            while True:
+                left = end - get_sim_time("ns")
+                if left <= 0:
+                    break
+                fired = await First(edge, Timer(left, unit="ns"))
+                if fired is edge:
+                    changes.append((get_sim_time("ns"), int(tx.value)))
+                else:
+                    break
+
+            def level(t: int) -> int:
+                v = 0
+                for when, after in changes:
+                    if when <= t:
+                        v = after
+                return v
+
+            if level(t0 + self.bit_ns // 2):
+                continue  # a glitch, not a start bit
             b = 0
             for i in range(8):
-                await Timer(self.bit_ns, unit="ns")
-                b |= int(tx.value) << i
-            await Timer(self.bit_ns, unit="ns")
-            if not int(tx.value):
+                b |= level(t0 + self.bit_ns * (2 * i + 3) // 2) << i
+            if not level(end):
                 self.bad_stop += 1
             self.received.append(b)
             self._got.set()
@@ -127,8 +147,13 @@ class SimPort:
         self.line.put(bytes(data))
 
     async def _read(self, n: int) -> bytes:
-        if self.pos >= len(self.line.received):
+        # like a port's read with a timeout: block until something arrived (here: until an END
+        # came, which saves a switch to the host thread per byte) or the line was quiet
+        while self.line.received.find(END, self.pos) < 0:
+            before = len(self.line.received)
             await self.line.wait_byte(self.quiet_ns)
+            if len(self.line.received) == before:
+                break
         out = bytes(self.line.received[self.pos : self.pos + n])
         self.pos += len(out)
         return out
