@@ -336,3 +336,42 @@ def test_hexapod_evolution_over_uart_is_identical_to_soft():
     assert hw.best_fitness_per_generation == sw.best_fitness_per_generation
     assert all(np.array_equal(hw.best_genome[k], sw.best_genome[k]) for k in sw.best_genome)
     assert tot["configs"] == hw.counts["configs"] and tot["bytes_out"] > 0
+
+
+# ---------------------------------------------------------------------- the ULX3S (ECP5-85F) board
+def test_gen_ulx3s_plan_and_refusals(tmp_path):
+    """Without --build: Amaranth's build plan for the ULX3S (RTLIL, Yosys script, pins, script)."""
+    from vpld_hw.cli import main
+
+    out = tmp_path / "u"
+    assert main(["gen", "hexapod-5-5", "--platform", "ulx3s-85f", "--bus", "uart", "--out", str(out)]) == 0
+    man = json.loads((out / "manifest.json").read_text())
+    module = man["module"]
+    assert man["options"]["platform"] == "ulx3s-85f" and man["options"]["build"] is False
+    lpf = (out / "ulx3s" / "plan" / f"{module}.lpf").read_text()
+    for pin in ("G2", "M1", "L4", "B2", "C2"):  # clk25, the FTDI UART rx / tx, LED 0 / 1 (amaranth-boards)
+        assert f'SITE "{pin}"' in lpf, pin
+    script = (out / "ulx3s" / "plan" / f"build_{module}.sh").read_text()
+    assert "--timing-allow-fail" in script and f"--report {module}-report.json" in script
+    for args in (["--platform", "ulx3s-85f"], ["--bus", "uart", "--build"], ["--platform", "de10-nano", "--bus", "uart"]):
+        bad = tmp_path / "bad"
+        assert main(["gen", "hexapod-5-5", *args, "--out", str(bad)]) == 2, args
+        assert not bad.exists()
+
+
+@pytest.mark.slow
+def test_gen_ulx3s_build_makes_a_bitstream_that_meets_timing(tmp_path):
+    """--build: the .bit produced here by YoWASP Yosys + nextpnr-ecp5 + ecppack, timing kept and met."""
+    from vpld_hw.cli import main
+    from vpld_hw.gen.board import timing_summary
+
+    out = tmp_path / "u"
+    assert main(["gen", "hexapod-5-5", "--platform", "ulx3s-85f", "--bus", "uart", "--build", "--out", str(out)]) == 0
+    module = json.loads((out / "manifest.json").read_text())["module"]
+    bit = out / "ulx3s" / "build" / f"{module}.bit"
+    assert bit.stat().st_size > 100_000
+    timing = json.loads((out / "ulx3s" / "timing.json").read_text())
+    assert timing["met"] and timing["achieved_mhz"] >= timing["board_clock_mhz"] == 25.0
+    assert timing["utilization"]["TRELLIS_FF"]["used"] > 0 and (out / "ulx3s" / "build" / f"{module}.tim").exists()
+    report = json.loads((out / "ulx3s" / "build" / f"{module}-report.json").read_text())
+    assert not timing_summary(report, 1_000_000_000)["met"]  # the same report judged against 1 GHz fails

@@ -65,7 +65,8 @@ def cmd_gen(args: argparse.Namespace) -> int:
         from ..gen.regmap import uart_link
 
         uart = uart_link(args.baud)
-    out = generate(arch, args.out, bus=bus, platform=args.platform, frozen=frozen, force=args.force, uart=uart)
+    out = generate(arch, args.out, bus=bus, platform=args.platform, frozen=frozen, force=args.force, uart=uart,
+                   build=args.build)
     if args.json:
         print(json.dumps({"out": str(out.out_dir), "module": out.module, "files": sorted(out.files)}, indent=2))
     else:
@@ -162,7 +163,10 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--bus", choices=ALL_BUSES, help="bus interface (default axi; uart: a serial link to a PC)")
     s.add_argument("--baud", type=positive("--baud"), help="with --bus uart: the link's baud (default 115200)")
     s.add_argument("--out", required=True, help="output directory")
-    s.add_argument("--platform", choices=PLATFORMS, help="also write a Quartus project for this board")
+    s.add_argument("--platform", choices=PLATFORMS, help="also write a Quartus project (de10-nano), or the ECP5 "
+                   "build plan (ulx3s-85f, with --bus uart)")
+    s.add_argument("--build", action="store_true", help="with --platform ulx3s-85f: build the bitstream here "
+                   "(YoWASP Yosys + nextpnr-ecp5; refused unless the 25 MHz board clock is met)")
     s.add_argument("--freeze", metavar="CBS", help="emit a fixed circuit with this evolved CBS as constants "
                    "(a CBS file, or a genome file of vpld-hw evolve with --unit)")
     s.add_argument("--unit", help="with a genome file: the unit to freeze, e.g. ground.alpha")

@@ -28,7 +28,7 @@ from .ports import module_name, ports
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "vpld-hw/gen/1"
-PLATFORMS = ("de10-nano",)
+PLATFORMS = ("de10-nano", "ulx3s-85f")  # a Quartus project; the ULX3S build plan / bitstream (gen/board.py)
 LINT_WAIVERS = Path(__file__).with_name("lint_waivers.vlt")
 
 
@@ -170,21 +170,29 @@ def generate(
     force: bool = False,
     fault: Fault | None = None,
     uart: dict | None = None,
+    build: bool = False,
 ) -> Output:
     """Write the EHW for ``arch`` to ``out``; see the module docstring.
 
     ``fault`` is for the mutation test only (the manifest records it). ``uart``: the link
     of a ``bus="uart"`` design (:func:`vpld_hw.gen.regmap.uart_link`; default 115,200 baud
-    at 25 MHz).
+    at 25 MHz). ``build`` with ``platform="ulx3s-85f"``: run the board build here (the ``.bit``;
+    refused, nothing written, if the board clock is not met).
     """
     out = Path(out)
     if bus not in regmap_mod.ALL_BUSES:
         raise VpldError(field="--bus", value=bus, expected=" or ".join(regmap_mod.ALL_BUSES))
     if platform is not None and platform not in PLATFORMS:
         raise VpldError(field="--platform", value=platform, expected=" or ".join(PLATFORMS))
-    if platform is not None and bus in regmap_mod.SERIAL_BUSES:
+    if platform == "de10-nano" and bus in regmap_mod.SERIAL_BUSES:
         raise VpldError("the DE10-Nano project puts the EHW on the HPS bridge", field="--bus", value=bus,
                         expected=f"{' or '.join(regmap_mod.BUSES)} with --platform {platform}")
+    if platform == "ulx3s-85f" and bus != "uart":
+        raise VpldError("the ULX3S build puts the EHW behind the board's USB UART", field="--bus", value=bus,
+                        expected=f"uart with --platform {platform}")
+    if build and platform != "ulx3s-85f":
+        raise VpldError("--build runs the open ECP5 flow here", field="--build", value=platform,
+                        expected="--platform ulx3s-85f (the DE10-Nano project is built in Quartus)")
     if frozen is not None:
         if frozen.arch.hash != arch.hash:
             raise VpldError(
@@ -205,12 +213,12 @@ def generate(
     rm = None if frozen is not None else regmap_mod.build(arch, bus, uart=uart)
 
     with staged_dir(out) as tmp:
-        result = _write_all(arch, tmp, bus, platform, frozen, rm, fault)
+        result = _write_all(arch, tmp, bus, platform, frozen, rm, fault, build)
     result.out_dir = out
     return result
 
 
-def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output:
+def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None, build=False) -> Output:
     name, text = verilog(arch, bus, frozen=frozen, fault=fault, uart=None if rm is None else rm.uart)
     res = Output(tmp, module=name)
 
@@ -237,7 +245,16 @@ def _write_all(arch, tmp: Path, bus, platform, frozen, rm, fault=None) -> Output
             from .hwtcl import hw_tcl
 
             put(f"{name}_hw.tcl", hw_tcl(rm, ports(rm), name, [f"{name}.v"]))
-        if platform is not None:
+        if platform == "ulx3s-85f":
+            import tempfile
+
+            from .board import write_board
+
+            with tempfile.TemporaryDirectory(prefix="vpld-board-") as scratch:
+                res.files += [f"ulx3s/{f}" for f in write_board(platform, rm, name, tmp / "ulx3s", build=build,
+                                                                  scratch=Path(scratch))]
+            options["build"] = build
+        elif platform is not None:
             from .quartus import write_quartus_project
 
             qdir = tmp / "quartus"
