@@ -21,7 +21,8 @@ against byte for byte. Parts:
 Every frame that ends with END is answered (the host keeps at most ``frame_queue`` // 2 frames
 and ``ring_bytes`` bytes unanswered, so neither buffer overflows; a ring overrun would mark
 the frame ``link_error``). ``busy`` is high while the bridge has work (a queued frame, an
-answer being made or sent); ``error`` is high once any frame has been refused since reset.
+answer being made or sent); ``error`` is high once any answer since reset was not okay (a frame
+error, or an slverr / decerr access; ``aborted`` answers do not count).
 """
 
 from __future__ import annotations
