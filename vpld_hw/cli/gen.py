@@ -58,6 +58,11 @@ def cmd_gen(args: argparse.Namespace) -> int:
             value=args.bus,
             expected="no --bus with --freeze",
         )
+    if args.strict and args.platform is None:
+        raise VpldError("--strict refuses what will not fit a board", field="--strict", value=True,
+                        expected="--platform too")
+    if args.platform is not None and frozen is None and args.fit_check != "off":
+        _fit_check(arch, bus, args)
     out = generate(arch, args.out, bus=bus, platform=args.platform, frozen=frozen, force=args.force)
     if args.json:
         print(json.dumps({"out": str(out.out_dir), "module": out.module, "files": sorted(out.files)}, indent=2))
@@ -67,6 +72,34 @@ def cmd_gen(args: argparse.Namespace) -> int:
         for f in sorted(out.files):
             print(f"  {f}")
     return 0
+
+
+def _fit_check(arch, bus: str, args: argparse.Namespace) -> None:
+    """Warn (stderr) when the design will not fit the board or close timing; refuse with --strict."""
+    import sys
+
+    from ..errors import VpldError
+    from ..gen import fit
+    from .common import spinner
+
+    with spinner() as bar:
+        task = bar.add_task(f"{arch.name} {bus}: fit check for {args.platform}", total=None)
+        rep = fit.check(arch, bus, args.platform, estimate=args.fit_check,
+                        progress=lambda m: bar.update(task, description=m))
+    # every figure, with the rung it stands on (on stderr: the --json output stays clean)
+    head = f"{arch.name} {bus} on {args.platform}"
+    for f in rep.warnings:
+        print(f"vpld-hw: warning: {head}: {f.what} {f.verdict}: {f.text} [{f.rung}]", file=sys.stderr)
+    rest = [f for f in rep.findings if not f.warning]
+    if rest:
+        print(f"vpld-hw: note: {head}: " + "; ".join(f"{f.what} {f.verdict}: {f.text} [{f.rung}]" for f in rest),
+              file=sys.stderr)
+    for n in rep.notes:
+        print(f"vpld-hw: note: {n}", file=sys.stderr)
+    if args.strict and rep.problems:
+        what = "; ".join(f"{f.what} {f.verdict}: {f.text} [{f.rung}]" for f in rep.problems)
+        raise VpldError(f"will not fit or close timing on {args.platform}: {what}", field="--strict", value=True,
+                        expected="an architecture that fits (nothing was written)")
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
@@ -160,6 +193,13 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--unit", help="with a genome file: the unit to freeze, e.g. ground.alpha")
     s.add_argument("--force", action="store_true", help="replace a previous vpld-hw gen output in --out")
     s.add_argument("--json", action="store_true", help="print the list of files as JSON")
+    s.add_argument("--strict", action="store_true",
+                   help="with --platform: refuse (exit 2, nothing written) a design the fit check says will not "
+                   "fit the FPGA or close timing")
+    s.add_argument("--fit-check", choices=("auto", "cached", "off"), default="auto",
+                   help="with --platform: the fit check's Cyclone V estimate: auto (cached, else a fresh Yosys run), "
+                   "cached (only a cached one; the architecture's register bound otherwise), off. Timing is judged "
+                   "from a cached `vpld-hw pnr` result only.")
     s.set_defaults(func=cmd_gen)
 
     from ..gen.synth import FLOWS

@@ -77,8 +77,13 @@ def _count(cells: dict[str, int], flow: str) -> dict[str, Any]:
         # two arithmetic ALUTs, and 4 registers: the lower bound assumes perfect pairing,
         # the upper bound one ALUT per ALM. Quartus's packing lands in between.
         low = max(n6 + math.ceil((total - n6) / 2), math.ceil(ffs / 4))
+        # A variable-precision DSP block takes one 27x27, two 18x18 or three 9x9 multipliers.
+        mul = {k: cells.get(f"MISTRAL_MUL{k}", 0) for k in ("27X27", "18X18", "9X9")}
+        dsps = mul["27X27"] + math.ceil(mul["18X18"] / 2) + math.ceil(mul["9X9"] / 3)
         out.update(luts=total, luts_by_size=dict(sorted(luts.items())), ffs=ffs,
-                   alms={"low": low, "high": max(total, math.ceil(ffs / 4))})
+                   alms={"low": low, "high": max(total, math.ceil(ffs / 4))},
+                   multipliers={k.lower(): v for k, v in mul.items()}, dsps=dsps,
+                   m10ks=cells.get("MISTRAL_M10K", 0), mlabs=cells.get("MISTRAL_MLAB", 0))
     elif flow == "cycloneiv":
         lc = cells.get("cycloneiv_lcell_comb", 0)
         ffs = cells.get("dffeas", 0)
@@ -104,7 +109,8 @@ def estimate(
 
     Returns ``{"tool", "flow", "command", "ok", "luts", "ffs", "cells",
     "cells_by_type", "seconds", ...}`` plus ``"alms"`` (``low``/``high`` ALM
-    bounds, Cyclone V flows) or ``"logic_elements"`` (``low``/``high``, flow
+    bounds), ``"dsps"`` (variable-precision DSP blocks: one 27x27, two 18x18 or
+    three 9x9 multipliers each), ``"m10ks"`` and ``"mlabs"`` (Cyclone V flows) or ``"logic_elements"`` (``low``/``high``, flow
     ``"cycloneiv"``). With ``fallback`` a failing ``"alm"`` run is retried with
     ``"alm-abc"`` and then ``"lut6"``; ``"attempts"`` lists every try and its error.
     Never raises for a synthesis failure: ``ok`` is False and ``error`` says why.
