@@ -143,17 +143,39 @@ def test_fit_check_rungs(tmp_path, fresh_cache):
 
 
 def test_gen_platform_reports_the_estimate(cli, tmp_path, fresh_cache):
-    """The fit check of a small design: a fresh Yosys estimate, cached for the next gen."""
+    """The fit check of a small design no shipped measurement covers: a fresh Yosys estimate,
+    cached for the next gen."""
+    arch_file = tmp_path / "small.toml"
+    arch_file.write_text('[vpld]\nname = "small-4-2"\ninputs = 8\nlayers = [4, 2]\nfe_table = "logic21"\n'
+                         'datatype = "digital"\nmuxes = 4\n')
     out = tmp_path / "g"
-    code, _, err = cli("gen", "example-8-5", "--bus", "pio", "--platform", "de10-nano", "--out", out, "--strict")
+    code, _, err = cli("gen", arch_file, "--bus", "pio", "--platform", "de10-nano", "--out", out, "--strict")
     assert code == 0, err
     assert "ALMs fits" in err and "estimate (Yosys synth_intel_alm, not Quartus), fresh" in err
     assert "timing not checked" in err and (out / "manifest.json").is_file()
-    code, _, err = cli("gen", "example-8-5", "--bus", "pio", "--platform", "de10-nano", "--out", out, "--force")
+    code, _, err = cli("gen", arch_file, "--bus", "pio", "--platform", "de10-nano", "--out", out, "--force")
     assert code == 0 and "estimate (Yosys synth_intel_alm, not Quartus), cached" in err
-    code, _, err = cli("gen", "example-8-5", "--bus", "pio", "--platform", "de10-nano", "--out", out, "--force",
+    code, _, err = cli("gen", arch_file, "--bus", "pio", "--platform", "de10-nano", "--out", out, "--force",
                        "--fit-check", "off")
     assert code == 0 and "ALMs" not in err
+
+
+def test_gen_platform_uses_the_shipped_measurement(cli, tmp_path, fresh_cache):
+    """With nothing cached, the figures shipped in vpld_hw/data/pnr_measured.json stand in, only for
+    the Verilog they were measured on."""
+    arch = resolve("hexapod-5-5")
+    d = pnr.design(arch, "pio")
+    row = fit.shipped(d)
+    if row is None:
+        pytest.skip("the shipped P&R table was measured on other Verilog (rerun `vpld-hw pnr all`)")
+    assert row["verilog_sha256"] == d.sha256 and row["arch"] == "hexapod-5-5" and row["variant"] == "pio"
+    code, _, err = cli("gen", "hexapod-5-5", "--bus", "pio", "--platform", "de10-nano", "--out", tmp_path / "g",
+                       "--fit-check", "cached")
+    assert code == 0, err
+    assert f"timing met: Fmax {row['pnr']['fmax_mhz']:.1f} MHz" in err and "measured on this Verilog when shipped" in err
+    assert not list(fresh_cache.glob("fit/*.json"))  # no Yosys run
+    other = pnr.Design(d.arch, d.variant, d.module, d.verilog + "// changed\n")
+    assert fit.shipped(other) is None
 
 
 @pytest.mark.slow
@@ -179,3 +201,18 @@ def test_pnr_hexapod_is_deterministic_and_meets_50mhz(tmp_path, fresh_cache, bus
         assert a[k] == b[k], k
     assert (tmp_path / "a.bit").read_bytes() == (tmp_path / "b.bit").read_bytes()
     assert a["timing_met"] and a["ffs"] >= arch.cbs_bits * (1 if bus == "pio" else 2)
+
+
+def test_pnr_all_cached_only_runs_nothing_and_says_so(cli, tmp_path, fresh_cache):
+    md, js = tmp_path / "t.md", tmp_path / "t.json"
+    code, _, err = cli("pnr", "all", "--only", "hexapod-5-5", "--bus", "pio", "--bus", "frozen", "--cached-only",
+                       "--markdown", md, "--json", js)
+    assert code == 0, err
+    rows = md.read_text().splitlines()
+    assert rows[0].startswith("| architecture | variant | Cyclone V ALMs (of 41,910)") and len(rows) == 4
+    assert all("not run (no cached estimate)" in r and "not run (no cached result)" in r for r in rows[2:])
+    doc = json.loads(js.read_text())
+    assert [(r["arch"], r["variant"], r["pnr"]) for r in doc["rows"]] == [("hexapod-5-5", "pio", None),
+                                                                           ("hexapod-5-5", "frozen", None)]
+    assert doc["capacity"]["alms"] == 41910 and doc["target_mhz"] == 50.0
+    assert not list(fresh_cache.glob("pnr/*/*")) and not list(fresh_cache.glob("fit/*"))

@@ -197,7 +197,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
         "inside a harness that registers every port, and report the Fmax against the board's clock, the LUT / FF / "
         "DSP / BRAM use, the critical path and the run time. Results are cached per generated Verilog, tool versions "
         "and options (a repeat is instant). Exit 1 when timing fails or P&R does not finish. "
-        "`vpld-hw pnr all` does every shipped architecture and variant and writes the table of docs/ehw.md.",
+        "`vpld-hw pnr all` does every shipped architecture and variant (the variants of --bus, default all four) and "
+        "writes the table of docs/ehw.md (exit 0 once it is written, whatever the designs' timing).",
     )
     s.add_argument("arch", help=arch_help + ", or all")
     s.add_argument("--bus", action="append", choices=(*BUSES, "frozen"),

@@ -12,6 +12,10 @@ Three rungs, each figure saying which it stands on (DESIGN.md 4a):
   clock, when a P&R result of the same Verilog with the default options is cached (the check
   never starts a P&R: one takes from seconds to hours; ``vpld-hw pnr`` makes it).
 
+Where nothing is cached, the figures `vpld-hw pnr all` measured for the shipped architectures
+(``vpld_hw/data/pnr_measured.json``) stand in, but only for exactly the Verilog they were
+measured on (its sha256), and the finding says so.
+
 Capacities are the ``[capacity]`` table of the platform file (``platforms/de10_nano.toml``).
 """
 
@@ -55,6 +59,27 @@ def capacity(platform: str = "de10-nano") -> dict[str, dict[str, Any]]:
         raise VpldError("no complete [capacity] table", source=PLATFORMS[platform], field="capacity",
                         expected="alms, dsp_blocks, m10k_blocks, registers_per_alm as {value, source}")
     return cap
+
+
+SHIPPED = "pnr_measured.json"  # vpld_hw/data: `vpld-hw pnr all --json` of the shipped architectures
+
+
+def shipped(d: pnr.Design) -> dict[str, Any] | None:
+    """The row of ``vpld_hw/data/pnr_measured.json`` measured on exactly this Verilog, or None.
+
+    The table is what `vpld-hw pnr all` measured when it was shipped; a row counts only while the
+    generator still writes the same Verilog (its sha256), so a changed generator is never judged by
+    old figures.
+    """
+    try:
+        doc = json.loads(resources.files("vpld_hw.data").joinpath(SHIPPED).read_text())
+    except (OSError, ValueError):
+        return None
+    for row in doc.get("rows", []):
+        if row.get("verilog_sha256") == d.sha256:
+            return {**row, "target": doc.get("target"), "target_mhz": doc.get("target_mhz"), "seed": doc.get("seed"),
+                    "tools": doc.get("tools")}
+    return None
 
 
 def register_bound(arch: Architecture, bus: str, frozen: bool = False) -> int:
@@ -161,7 +186,8 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
 
     ``estimate``: ``"auto"`` runs the Yosys estimate when none is cached, ``"cached"`` uses a
     cached one only, ``"off"`` uses the register bound alone. Timing is judged only from a
-    cached P&R result (default options, the platform's clock).
+    cached P&R result (default options, the platform's clock). Both fall back on the figures
+    shipped in ``vpld_hw/data/pnr_measured.json`` when they were measured on exactly this Verilog.
     """
     if estimate not in ("auto", "cached", "off"):
         raise VpldError(field="estimate", value=estimate, expected="auto, cached or off")
@@ -178,12 +204,17 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
         rep.notes.append("no synthesis run: the register bound already exceeds the device")
         return rep
     d = pnr.design(arch, bus, frozen=frozen)
-    est = None if estimate == "off" else cyclone_v_estimate(d, cached_only=estimate == "cached", timeout=timeout,
-                                                            progress=progress)
+    ship = shipped(d)
+    est = None if estimate == "off" else cyclone_v_estimate(d, cached_only=True)
+    src = "cached"
+    if est is None and estimate != "off" and ship is not None and (ship.get("estimate") or {}).get("ok"):
+        est, src = ship["estimate"], "measured on this Verilog when shipped"
+    if est is None and estimate == "auto":
+        est = cyclone_v_estimate(d, timeout=timeout, progress=progress)
+        src = "fresh"
     if est is not None and est.get("ok") and "alms" in est:
         lo, hi = est["alms"]["low"], est["alms"]["high"]
         verdict = "does not fit" if lo > alms else ("may not fit" if hi > alms else "fits")
-        src = "cached" if est.get("cached") else "fresh"
         rep.findings.append(Finding("ALMs", verdict, f"{_n(lo)}-{_n(hi)} of {_n(alms)} "
                                     f"({_pct(lo, alms)}-{_pct(hi, alms)} %)", f"{RUNG_ESTIMATE}, {src}"))
         nd = est.get("dsps", 0)
@@ -199,12 +230,15 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
         rep.findings.append(Finding("ALMs", "fits", f"at least {_n(bound)} of {_n(alms)} (CBS registers; "
                                     f"Yosys estimate {why})", RUNG_BOUND))
     clock = pnr.platform_clock_mhz(platform)
-    routed = pnr.cached(arch, bus, frozen=frozen, freq_mhz=clock, d=d)
+    routed, rsrc = pnr.cached(arch, bus, frozen=frozen, freq_mhz=clock, d=d), "cached"
+    if routed is None and ship is not None and ship.get("pnr") is not None and ship.get("target_mhz") == clock:
+        routed, rsrc = {**ship["pnr"], "target": ship["target"], "seed": ship["seed"]}, \
+            "measured on this Verilog when shipped"
     if routed is not None and routed.get("ok"):
         met = bool(routed["timing_met"])
         rep.findings.append(Finding("timing", "met" if met else "fails",
                                     f"Fmax {routed['fmax_mhz']:.1f} MHz against the {clock:g} MHz fabric clock "
-                                    f"({routed['target']}, seed {routed['seed']})", RUNG_ROUTED))
+                                    f"({routed['target']}, seed {routed['seed']})", f"{RUNG_ROUTED}, {rsrc}"))
     elif routed is not None:
         rep.findings.append(Finding("timing", "not checked", f"the cached P&R did not finish: {routed.get('error')}",
                                     RUNG_ROUTED))

@@ -449,8 +449,10 @@ def _fresh(d: Design, harness: str, t: Target, freq: float, seed: int, timeout: 
             write_atomic(entry / "stat.json", (work / "stat.json").read_text())
         except _Failed as f:
             seconds[f.stage.replace(" ", "_")] = round(f.seconds, 2)
-            res.update(error=f"{f.stage}: {f.reason}",
-                       stage_failed=f"{f.stage}: timeout" if f.reason == "timed out" else f.stage)
+            timed_out = f.reason == "timed out"
+            res.update(error=f"{f.stage}: " + (f"timed out (--timeout {timeout:g} s for the whole flow)" if timed_out
+                                               else f.reason),
+                       stage_failed=f"{f.stage}: timeout" if timed_out else f.stage)
             seconds["total"] = round(time.monotonic() - t_start, 2)
             res["seconds"] = seconds["total"]
             res["seconds_by_stage"] = seconds
