@@ -216,3 +216,14 @@ def test_pnr_all_cached_only_runs_nothing_and_says_so(cli, tmp_path, fresh_cache
                                                                            ("hexapod-5-5", "frozen", None)]
     assert doc["capacity"]["alms"] == 41910 and doc["target_mhz"] == 50.0
     assert not list(fresh_cache.glob("pnr/*/*")) and not list(fresh_cache.glob("fit/*"))
+
+
+def test_placed_estimate_is_read_before_routing_only():
+    log = ("Info: Max frequency for clock 'clk': 120.00 MHz (PASS at 50.00 MHz)\n"  # after the initial placement
+           "Info: Max frequency for clock 'clk': 16.01 MHz (FAIL at 50.00 MHz)\n"  # after the final placement
+           "Info: Routing..\n"
+           "Info: Max frequency for clock 'clk': 15.62 MHz (FAIL at 50.00 MHz)\n")
+    pl = pnr.placed_estimate(log)
+    assert pl["fmax_mhz"] == 16.01 and pl["target_mhz"] == 50.0 and pl["fails"] is True and "placed" in pl["rung"]
+    assert pnr.placed_estimate("Info: Packing IOs..\n") is None
+    assert pnr.placed_estimate(log.replace("16.01", "61.00").replace("FAIL at 50.00 MHz)\nInfo: R", "PASS at 50.00 MHz)\nInfo: R"))["fails"] is False

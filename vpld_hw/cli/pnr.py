@@ -35,7 +35,10 @@ def _timeout(text: str) -> float:
 def _summary(r: dict) -> str:
     label = f"{r['arch']} {r['variant']}"
     if not r.get("ok"):
-        return f"{label}: P&R not finished: {r.get('error')} ({r.get('seconds', 0):.0f} s)"
+        pl = r.get("placed")
+        after = (f"; after placement Fmax {pl['fmax_mhz']:.1f} MHz, {'FAIL' if pl['fails'] else 'not a pass'} at "
+                 f"{pl['target_mhz']:g} MHz") if pl else ""
+        return f"{label}: P&R not finished: {r.get('error')} ({r.get('seconds', 0):.0f} s){after}"
     cp = r.get("critical_path") or {}
     verdict = "PASS" if r["timing_met"] else "FAIL"
     return (f"{label}: Fmax {r['fmax_mhz']:.1f} MHz, {verdict} at {r['target_mhz']:g} MHz; {r['luts']} LUT4, "
@@ -176,6 +179,10 @@ def markdown_table(doc: dict) -> str:
                     str(e.get("dsps", 0)), str(e.get("m10ks", 0))]
         if r is None:
             pcol = ["not run (no cached result)", "", "", ""]
+        elif not r.get("ok") and r.get("placed"):
+            pl = r["placed"]
+            pcol = [f"{pl['fmax_mhz']:.1f} after placement (not routed: {r.get('error')})",
+                    "**no**" if pl["fails"] else "unknown", "", f"{r.get('seconds', 0):.0f}"]
         elif not r.get("ok"):
             pcol = [f"not run ({r.get('error')})", "", "", f"{r.get('seconds', 0):.0f}"]
         else:

@@ -43,6 +43,7 @@ __all__ = ["Finding", "FitReport", "capacity", "check", "cyclone_v_estimate", "r
 RUNG_BOUND = "bound (architecture: CBS registers)"
 RUNG_ESTIMATE = "estimate (Yosys synth_intel_alm, not Quartus)"
 RUNG_ROUTED = "routed (nextpnr-ecp5 on an ECP5 proxy, not Quartus)"
+RUNG_PLACED = "placed, not routed (nextpnr-ecp5's estimate after placement on an ECP5 proxy)"
 _SCHEME = "fit-1"
 
 
@@ -239,9 +240,16 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
         rep.findings.append(Finding("timing", "met" if met else "fails",
                                     f"Fmax {routed['fmax_mhz']:.1f} MHz against the {clock:g} MHz fabric clock "
                                     f"({routed['target']}, seed {routed['seed']})", f"{RUNG_ROUTED}, {rsrc}"))
+    elif routed is not None and (routed.get("placed") or {}).get("fails"):
+        pl = routed["placed"]
+        rep.findings.append(Finding("timing", "fails", f"Fmax {pl['fmax_mhz']:.1f} MHz after placement against the "
+                                    f"{clock:g} MHz fabric clock (routing, which only adds delay, did not finish: "
+                                    f"{routed.get('error')})", f"{RUNG_PLACED}, {rsrc}"))
     elif routed is not None:
-        rep.findings.append(Finding("timing", "not checked", f"the cached P&R did not finish: {routed.get('error')}",
-                                    RUNG_ROUTED))
+        pl = routed.get("placed")
+        extra = f"; {pl['fmax_mhz']:.1f} MHz after placement, not a pass" if pl else ""
+        rep.findings.append(Finding("timing", "not checked", f"the P&R did not finish: {routed.get('error')}{extra}",
+                                    f"{RUNG_ROUTED}, {rsrc}"))
     else:
         rep.findings.append(Finding("timing", "not checked", f"no P&R result cached for this design (run `vpld-hw pnr "
                                     f"{arch.name} " + ("--freeze CBS" if frozen is not None else f"--bus {bus}")

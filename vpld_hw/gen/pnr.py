@@ -46,7 +46,7 @@ from ..cbs import CBS
 from ..errors import VpldError
 
 __all__ = ["FORMAT", "TARGETS", "Design", "cached", "design", "harness_verilog", "place_and_route",
-           "platform_clock_mhz", "tool_versions"]
+           "placed_estimate", "platform_clock_mhz", "tool_versions"]
 
 FORMAT = "vpld-hw/pnr/1"
 SCHEME = "pnr-3"  # bump when the flow or the parsing changes: old cache entries are then ignored
@@ -219,7 +219,16 @@ def cached(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None, t
     except ValueError:
         return None
     res["cached"] = True
+    _add_placed(res, p.parent)
     return res
+
+
+def _add_placed(res: dict, entry: Path) -> None:
+    """A run that did not finish: its placed estimate, from the nextpnr log kept in the entry."""
+    if not res.get("ok") and "placed" not in res and (entry / "nextpnr.log").is_file():
+        placed = placed_estimate((entry / "nextpnr.log").read_text(errors="replace"))
+        if placed is not None:
+            res["placed"] = placed
 
 
 def _target(name: str) -> Target:
@@ -383,6 +392,7 @@ def place_and_route(
             and float(res.get("timeout", 0)) < timeout
         if res is not None and not retry:
             res["cached"] = True
+            _add_placed(res, entry)
             if bitstream is not None and res.get("ok"):
                 _bitstream(entry, Path(bitstream), timeout, say)
             return res
@@ -449,6 +459,13 @@ def _fresh(d: Design, harness: str, t: Target, freq: float, seed: int, timeout: 
             write_atomic(entry / "stat.json", (work / "stat.json").read_text())
         except _Failed as f:
             seconds[f.stage.replace(" ", "_")] = round(f.seconds, 2)
+            log = work / "nextpnr.log"
+            if log.is_file():  # what nextpnr got to: its timing estimate after placement, if it placed
+                entry.mkdir(parents=True, exist_ok=True)
+                write_atomic(entry / "nextpnr.log", log.read_text(errors="replace"))
+                placed = placed_estimate(log.read_text(errors="replace"))
+                if placed is not None:
+                    res["placed"] = placed
             timed_out = f.reason == "timed out"
             res.update(error=f"{f.stage}: " + (f"timed out (--timeout {timeout:g} s for the whole flow)" if timed_out
                                                else f.reason),
@@ -490,6 +507,25 @@ def _fresh(d: Design, harness: str, t: Target, freq: float, seed: int, timeout: 
     res["seconds"] = seconds["total"]
     res["seconds_by_stage"] = seconds
     return res
+
+
+_FMAX_LINE = re.compile(r"^Info: Max frequency for clock '([^']+)': ([0-9.]+) MHz \((PASS|FAIL) at ([0-9.]+) MHz\)",
+                        re.M)
+
+
+def placed_estimate(log: str) -> dict | None:
+    """nextpnr's timing estimate after placement (before routing), from its log: the figure a run
+    that did not finish routing leaves. Routing adds delay, so a placed Fmax below the clock is a
+    failure; one above it is not a pass. None when the log has no such line (not placed)."""
+    before_route = log.split("Info: Routing..")[0]
+    lines = _FMAX_LINE.findall(before_route)
+    if not lines:
+        return None
+    clocks = {name: float(f) for name, f, _v, _t in lines}  # the last line of each clock wins
+    target = float(lines[-1][3])
+    fmax = min(clocks.values())
+    return {"fmax_mhz": round(fmax, 2), "target_mhz": target, "fails": fmax < target,
+            "rung": "placed, not routed (nextpnr's estimate after placement)"}
 
 
 def _bitstream(entry: Path, out: Path, timeout: float, say: Callable[[str], None]) -> None:
