@@ -113,17 +113,37 @@ class Design:
 
 
 def design(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None) -> Design:
-    """The Verilog of ``arch`` behind ``bus`` (or of a frozen configuration), from Amaranth."""
-    from .emit import verilog
+    """The Verilog of ``arch`` behind ``bus`` (or of a frozen configuration), from Amaranth.
+
+    Kept in ``cache_dir("verilog")`` per (generator fingerprint, the sources of ``arch``, ``fe``
+    and ``fixed``, Amaranth version, architecture name and ``hw_hash``, bus or frozen configuration): the big fixed-point cores take minutes
+    to elaborate, and looking up a cached P&R result needs the Verilog's hash.
+    """
+    from .emit import generator_fingerprint, verilog
     from .regmap import BUSES
 
-    if frozen is not None:
-        module, text = verilog(arch, frozen=frozen)
-        return Design(arch.name, "frozen", module, text)
-    if bus not in BUSES:
+    if frozen is None and bus not in BUSES:
         raise VpldError(field="--bus", value=bus, expected=" or ".join(BUSES))
-    module, text = verilog(arch, bus)
-    return Design(arch.name, bus, module, text)
+    variant = "frozen" if frozen is not None else bus
+    h = hashlib.sha256()
+    for part in (generator_fingerprint(), metadata.version("amaranth"), arch.name, arch.hw_hash, variant):
+        h.update(part.encode() + b"\0")
+    from .. import arch as arch_mod, fe, fixed  # what the generator reads besides its own sources
+
+    for mod in (arch_mod, fe, fixed):
+        h.update(Path(mod.__file__).read_bytes())
+    if frozen is not None:
+        h.update(frozen.flat.astype("<i4").tobytes())
+    memo = cache_dir("verilog") / f"{h.hexdigest()}.json"
+    if memo.is_file():
+        try:
+            data = json.loads(memo.read_text())
+            return Design(arch.name, variant, data["module"], data["verilog"])
+        except (ValueError, KeyError):
+            pass
+    module, text = verilog(arch, frozen=frozen) if frozen is not None else verilog(arch, bus)
+    write_atomic(memo, json.dumps({"module": module, "verilog": text}))
+    return Design(arch.name, variant, module, text)
 
 
 _PORT = re.compile(r"^\s*(input|output)\s+(?:\[(\d+):(\d+)\]\s+)?(\S+?)\s*;", re.M)
