@@ -30,6 +30,7 @@ def test_no_generic_top_level_names_in_site_packages():
     if not _editable(dist):
         assert "vpld_hw/tasks/hexapod/arch/hexapod-5-5.toml" in files
         assert "vpld_hw/data/fe_tables.toml" in files
+        assert "vpld_hw/data/pnr_measured.json" in files  # the fit check's shipped P&R figures (vpld_hw.gen.fit)
         assert "vpld_hw/tasks/charrec/font.toml" in files  # the 7x5 letters A-Z (data, not code)
         assert "vpld_hw/platforms/__init__.py" in files
         assert "vpld_hw/cosim/harness.cpp" in files  # the bulk co-simulation harness is built on the user's machine

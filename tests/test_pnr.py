@@ -131,13 +131,18 @@ def test_gen_strict_refuses_what_does_not_fit(cli, tmp_path, fresh_cache):
 
 
 def test_fit_check_rungs(tmp_path, fresh_cache):
-    arch = resolve("hexapod-5-5")
+    # an architecture the shipped table does not cover (it covers hexapod-5-5): nothing to stand in
+    p = tmp_path / "small.toml"
+    p.write_text('[vpld]\nname = "small-5-2"\ninputs = 8\nlayers = [5, 2]\nfe_table = "logic21"\n'
+                 'datatype = "digital"\nmuxes = 4\n')
+    arch = resolve(str(p))
+    assert fit.shipped(pnr.design(arch, "pio")) is None
     rep = fit.check(arch, "pio", estimate="off")
     alm = rep.findings[0]
     assert alm.what == "ALMs" and alm.verdict == "fits" and alm.rung == fit.RUNG_BOUND
     assert f"at least {-(-arch.cbs_bits // 4)} of 41,910" in alm.text  # PIO: the live CBS only
     timing = [f for f in rep.findings if f.what == "timing"]
-    assert timing and timing[0].verdict == "not checked" and "vpld-hw pnr hexapod-5-5 --bus pio" in timing[0].text
+    assert timing and timing[0].verdict == "not checked" and "vpld-hw pnr small-5-2 --bus pio" in timing[0].text
     assert not rep.problems
     assert fit.check(arch, "pio", estimate="cached").findings[0].rung == fit.RUNG_BOUND  # nothing cached yet
 
@@ -226,4 +231,6 @@ def test_placed_estimate_is_read_before_routing_only():
     pl = pnr.placed_estimate(log)
     assert pl["fmax_mhz"] == 16.01 and pl["target_mhz"] == 50.0 and pl["fails"] is True and "placed" in pl["rung"]
     assert pnr.placed_estimate("Info: Packing IOs..\n") is None
-    assert pnr.placed_estimate(log.replace("16.01", "61.00").replace("FAIL at 50.00 MHz)\nInfo: R", "PASS at 50.00 MHz)\nInfo: R"))["fails"] is False
+    # an estimate, not a bound: below the clock by less than the margin is not a failure
+    assert pnr.placed_estimate(log.replace("16.01", "40.00"))["fails"] is False
+    assert pnr.placed_estimate(log.replace("16.01", f"{50 / pnr.PLACED_MARGIN - 0.5:.2f}"))["fails"] is True

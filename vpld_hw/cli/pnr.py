@@ -158,6 +158,17 @@ def _est_row(est: dict | None) -> dict | None:
     return {k: est.get(k) for k in keep if k in est}
 
 
+def _pct(v: float, of: float) -> str:
+    p = 100 * v / of
+    return "<0.1" if p < 0.1 else (f"{p:.1f}" if p < 10 else f"{p:.0f}")
+
+
+def _why(r: dict) -> str:
+    if str(r.get("stage_failed", "")).endswith("timeout"):
+        return f"{r.get('stage_failed', '').split(':')[0]} not finished in {r.get('timeout', 0):g} s"
+    return str(r.get("error"))
+
+
 def markdown_table(doc: dict) -> str:
     """The table docs/ehw.md shows (one row per architecture and variant)."""
     cap = doc["capacity"]
@@ -175,16 +186,16 @@ def markdown_table(doc: dict) -> str:
             ecol = [f"not run ({e.get('error')})", "", ""]
         else:
             lo, hi = e["alms"]["low"], e["alms"]["high"]
-            ecol = [f"{lo:,}-{hi:,} ({100 * lo / cap['alms']:.0f}-{100 * hi / cap['alms']:.0f} %)",
+            ecol = [f"{lo:,}-{hi:,} ({_pct(lo, cap['alms'])}-{_pct(hi, cap['alms'])} %)",
                     str(e.get("dsps", 0)), str(e.get("m10ks", 0))]
         if r is None:
             pcol = ["not run (no cached result)", "", "", ""]
         elif not r.get("ok") and r.get("placed"):
             pl = r["placed"]
-            pcol = [f"{pl['fmax_mhz']:.1f} after placement (not routed: {r.get('error')})",
+            pcol = [f"{pl['fmax_mhz']:.1f} after placement ({_why(r)})",
                     "**no**" if pl["fails"] else "unknown", "", f"{r.get('seconds', 0):.0f}"]
         elif not r.get("ok"):
-            pcol = [f"not run ({r.get('error')})", "", "", f"{r.get('seconds', 0):.0f}"]
+            pcol = [f"not finished ({_why(r)})", "", "", f"{r.get('seconds', 0):.0f}"]
         else:
             pcol = [f"{r['fmax_mhz']:.1f}", "yes" if r["timing_met"] else "**no**",
                     f"{r['luts']:,} / {r['ffs']:,} / {r['dsps']} / {r['brams']}", f"{r['seconds']:.0f}"]

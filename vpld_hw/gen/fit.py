@@ -243,8 +243,8 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
     elif routed is not None and (routed.get("placed") or {}).get("fails"):
         pl = routed["placed"]
         rep.findings.append(Finding("timing", "fails", f"Fmax {pl['fmax_mhz']:.1f} MHz after placement against the "
-                                    f"{clock:g} MHz fabric clock (routing, which only adds delay, did not finish: "
-                                    f"{routed.get('error')})", f"{RUNG_PLACED}, {rsrc}"))
+                                    f"{clock:g} MHz fabric clock, short of it even {pl.get('margin', 1.5):g} x faster (an estimate; "
+                                    f"routing did not finish: {routed.get('error')})", f"{RUNG_PLACED}, {rsrc}"))
     elif routed is not None:
         pl = routed.get("placed")
         extra = f"; {pl['fmax_mhz']:.1f} MHz after placement, not a pass" if pl else ""

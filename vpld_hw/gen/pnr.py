@@ -46,7 +46,7 @@ from ..cbs import CBS
 from ..errors import VpldError
 
 __all__ = ["FORMAT", "TARGETS", "Design", "cached", "design", "harness_verilog", "place_and_route",
-           "placed_estimate", "platform_clock_mhz", "tool_versions"]
+           "PLACED_MARGIN", "placed_estimate", "platform_clock_mhz", "tool_versions"]
 
 FORMAT = "vpld-hw/pnr/1"
 SCHEME = "pnr-3"  # bump when the flow or the parsing changes: old cache entries are then ignored
@@ -245,7 +245,7 @@ def cached(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None, t
 
 def _add_placed(res: dict, entry: Path) -> None:
     """A run that did not finish: its placed estimate, from the nextpnr log kept in the entry."""
-    if not res.get("ok") and "placed" not in res and (entry / "nextpnr.log").is_file():
+    if not res.get("ok") and (entry / "nextpnr.log").is_file():  # re-read: the rule may have changed
         placed = placed_estimate((entry / "nextpnr.log").read_text(errors="replace"))
         if placed is not None:
             res["placed"] = placed
@@ -533,10 +533,17 @@ _FMAX_LINE = re.compile(r"^Info: Max frequency for clock '([^']+)': ([0-9.]+) MH
                         re.M)
 
 
+# nextpnr's estimate after placement is not a bound: melanoma-d-16-9 AXI was estimated at 48.2 MHz
+# after placement and routed at 63.5 MHz; nav2wd-oa-f AXI at 16.0 MHz placed, 15.6-16.7 MHz routed.
+# A placed figure counts as a failure only when even this much better after routing would miss.
+PLACED_MARGIN = 1.5
+
+
 def placed_estimate(log: str) -> dict | None:
     """nextpnr's timing estimate after placement (before routing), from its log: the figure a run
-    that did not finish routing leaves. Routing adds delay, so a placed Fmax below the clock is a
-    failure; one above it is not a pass. None when the log has no such line (not placed)."""
+    that did not finish routing leaves. It is an estimate, not a bound (see PLACED_MARGIN): it
+    ``fails`` only when PLACED_MARGIN times it is still below the clock; it is never a pass.
+    None when the log has no such line (not placed)."""
     before_route = log.split("Info: Routing..")[0]
     lines = _FMAX_LINE.findall(before_route)
     if not lines:
@@ -544,7 +551,8 @@ def placed_estimate(log: str) -> dict | None:
     clocks = {name: float(f) for name, f, _v, _t in lines}  # the last line of each clock wins
     target = float(lines[-1][3])
     fmax = min(clocks.values())
-    return {"fmax_mhz": round(fmax, 2), "target_mhz": target, "fails": fmax < target,
+    return {"fmax_mhz": round(fmax, 2), "target_mhz": target, "fails": fmax * PLACED_MARGIN < target,
+            "margin": PLACED_MARGIN,
             "rung": "placed, not routed (nextpnr's estimate after placement)"}
 
 
