@@ -98,6 +98,20 @@ def platform_clock_mhz(platform: str = "de10-nano") -> float:
 # ----------------------------------------------------------------------------- the design
 
 
+# The modules of vpld_hw.gen that write no HDL (the back ends that read the generated Verilog or
+# the register map): an edit of one of them keeps the Verilog kept by design() valid. Every other
+# source of the package counts, so a new HDL module is covered without being listed.
+_NOT_HDL = frozenset({"pnr.py", "fit.py", "synth.py", "quartus.py", "hwtcl.py"})
+
+
+def _hdl_fingerprint() -> str:
+    h = hashlib.sha256()
+    for p in sorted(Path(__file__).parent.glob("*.py")):
+        if p.name not in _NOT_HDL:
+            h.update(p.name.encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
+
 @dataclass(frozen=True)
 class Design:
     """One generated design: what ``vpld-hw gen`` would write as ``MODULE.v``."""
@@ -115,18 +129,19 @@ class Design:
 def design(arch: Architecture, bus: str = "axi", *, frozen: CBS | None = None) -> Design:
     """The Verilog of ``arch`` behind ``bus`` (or of a frozen configuration), from Amaranth.
 
-    Kept in ``cache_dir("verilog")`` per (generator fingerprint, the sources of ``arch``, ``fe``
-    and ``fixed``, Amaranth version, architecture name and ``hw_hash``, bus or frozen configuration): the big fixed-point cores take minutes
-    to elaborate, and looking up a cached P&R result needs the Verilog's hash.
+    Kept in ``cache_dir("verilog")`` per (the HDL-writing sources of vpld_hw.gen, the sources of
+    ``arch``, ``fe`` and ``fixed``, Amaranth version, architecture name and ``hw_hash``, bus or
+    frozen configuration): the big fixed-point cores take minutes to elaborate, and looking up a
+    cached P&R result needs the Verilog's hash.
     """
-    from .emit import generator_fingerprint, verilog
+    from .emit import verilog
     from .regmap import BUSES
 
     if frozen is None and bus not in BUSES:
         raise VpldError(field="--bus", value=bus, expected=" or ".join(BUSES))
     variant = "frozen" if frozen is not None else bus
     h = hashlib.sha256()
-    for part in (generator_fingerprint(), metadata.version("amaranth"), arch.name, arch.hw_hash, variant):
+    for part in (_hdl_fingerprint(), metadata.version("amaranth"), arch.name, arch.hw_hash, variant):
         h.update(part.encode() + b"\0")
     from .. import arch as arch_mod, fe, fixed  # what the generator reads besides its own sources
 
