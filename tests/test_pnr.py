@@ -234,3 +234,27 @@ def test_placed_estimate_is_read_before_routing_only():
     # an estimate, not a bound: below the clock by less than the margin is not a failure
     assert pnr.placed_estimate(log.replace("16.01", "40.00"))["fails"] is False
     assert pnr.placed_estimate(log.replace("16.01", f"{50 / pnr.PLACED_MARGIN - 0.5:.2f}"))["fails"] is True
+
+
+@pytest.mark.slow
+def test_gen_strict_refuses_what_fails_timing(cli, tmp_path, fresh_cache):
+    """A design that fits but misses the 50 MHz fabric clock on the ECP5: two fixed-point sigmoid
+    FABs in one combinational path (a frozen melanoma-f-16-3, one layer of them, reached 21.7 MHz).
+    gen warns with the figures; --strict refuses with exit 2 and writes nothing."""
+    arch_file = tmp_path / "slow.toml"
+    arch_file.write_text('[vpld]\nname = "slow-1-1"\ninputs = 2\nlayers = [1, 1]\nfe_table = "arith21-sigmoid"\n'
+                         'datatype = "float"\nmuxes = 4\n[hardware]\npipeline = "combinational"\n')
+    arch = resolve(str(arch_file))
+    r = pnr.place_and_route(arch, "pio", timeout=1800)
+    assert r["ok"], r.get("error")
+    assert r["timing_met"] is False and r["fmax_mhz"] < 50 and r["dsps"] > 0
+    figure = f"timing fails: Fmax {r['fmax_mhz']:.1f} MHz against the 50 MHz fabric clock"
+    out = tmp_path / "out"
+    code, _, err = cli("gen", arch_file, "--bus", "pio", "--platform", "de10-nano", "--out", out, "--strict")
+    assert code == 2, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("vpld-hw: error: --strict") and figure in last and "routed (nextpnr-ecp5" in last
+    assert not out.exists() and not list(tmp_path.glob(".out*"))
+    code, _, err = cli("gen", arch_file, "--bus", "pio", "--platform", "de10-nano", "--out", out)
+    assert code == 0, err
+    assert f"vpld-hw: warning: slow-1-1 pio on de10-nano: {figure}" in err and (out / "manifest.json").is_file()
