@@ -30,7 +30,7 @@ LAYERS = (
      "measure", "data", ""},
     {"soft", "evolve", "fixed", "ann", "bench"},  # the fixed-point model is built on soft's, the ANN on evolve's genomes
     {"gen", "driver"},
-    {"cosim"},
+    {"cosim", "formal"},  # formal: the proofs (reference netlist, miters) beside the co-simulation
     {"backends"},
     {"timing", "campaign"},
     {"cli", "__main__"},

@@ -4,7 +4,7 @@ Every command validates all of its input before it writes anything, writes
 its outputs atomically, and reports bad input as one line
 ``vpld-hw: error: <file>: <field> = <value>: expected ...`` with exit status 2.
 
-One module per command group (:mod:`.core`, :mod:`.gen`, :mod:`.cosim`, :mod:`.timing`,
+One module per command group (:mod:`.core`, :mod:`.gen`, :mod:`.cosim`, :mod:`.prove`, :mod:`.timing`,
 :mod:`.campaign`, :mod:`.report`), the helpers they share in :mod:`.common`; every task adds
 its own ``evolve`` / ``validate`` / ``bench`` ... commands through the task registry.
 """
@@ -21,7 +21,7 @@ __all__ = ["EXIT_BAD_INPUT", "build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__, registry
-    from . import campaign, core, cosim, gen, report, timing
+    from . import campaign, core, cosim, gen, prove, report, timing
 
     p = Parser(prog="vpld-hw", description="VPLD software and evolvable hardware from one architecture description.")
     p.add_argument("--version", action="version", version=f"vpld-hw {__version__}")
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     core.add_commands(groups, ARCH_HELP)
     gen.add_commands(groups, ARCH_HELP)
     cosim.add_commands(groups, ARCH_HELP)
+    prove.add_commands(groups, ARCH_HELP)
     for task in registry.tasks():
         task.add_commands(groups, ARCH_HELP)
     for module in (timing, campaign, report):

@@ -31,7 +31,7 @@ def _buses(arg: str | None) -> list[str]:
     return [arg]
 
 
-def _fault(text: str):
+def fault_option(text: str):
     """``KIND[,key=value...]``, e.g. ``fe-swap,layer=0,fab=1,a=0,b=3`` (see vpld_hw.gen.faults)."""
     from ..gen.faults import KINDS, Fault
 
@@ -48,11 +48,32 @@ def _fault(text: str):
     return Fault(kind, **opts)
 
 
+def _replay(args: argparse.Namespace, archs):
+    """``--cbs FILE --inputs FILE``: one configuration (out-of-range codes allowed) and its input vectors
+    (a counterexample of ``vpld-hw prove``), as (flat config, inputs as bits or fixed-point codes)."""
+    if args.cbs is None and args.inputs is None:
+        return None
+    if args.cbs is None or args.inputs is None or len(archs) != 1 or args.bulk:
+        raise VpldError(field="--cbs/--inputs", value=args.cbs or args.inputs,
+                        expected="both, with one architecture and no --bulk")
+    from ..cbs import load as load_cbs
+    from ..evaluator import check_inputs
+    from .common import read_array
+
+    arch = archs[0]
+    config = load_cbs(arch, args.cbs, strict=False)
+    x = check_inputs(arch, read_array(args.inputs, "--inputs"), source=args.inputs)
+    if arch.hardware.fixed:
+        from ..fixed import to_fixed
+
+        x = to_fixed(x, arch.hardware)
+    return config.flat, x.astype("int64")
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-
-    out_path = out_path(args.json, "--json") if args.json else None
+    json_out = out_path(args.json, "--json") if args.json else None
     wave_dir = Path(args.wave_dir) if args.wave_dir else None
     if wave_dir is not None and wave_dir.exists() and not wave_dir.is_dir():
         raise VpldError("exists and is not a directory", field="--wave-dir", value=args.wave_dir)
@@ -65,10 +86,11 @@ def cmd_check(args: argparse.Namespace) -> int:
         buses = [args.bus or "axi"]
     if args.driver and (len(buses) != 1 or args.bulk):
         raise VpldError(field="--driver", value=args.driver, expected="one --bus (and no --bulk)")
+    replay = _replay(args, archs)
     reports = []
-    console = console()
+    con = console()
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), transient=True, console=console) as bar:
+                  TimeElapsedColumn(), transient=True, console=con) as bar:
         for arch in archs:
             for bus in buses:
                 task = bar.add_task(f"{arch.name} {bus}", total=args.vectors)
@@ -91,20 +113,21 @@ def cmd_check(args: argparse.Namespace) -> int:
                     from ..cosim.check import check, format_report
 
                     rep = check(arch, bus=bus, vectors=args.vectors, seed=args.seed, per_config=args.per_config,
-                                driver=args.driver, fault=args.fault, wave_dir=wave_dir, progress=progress)
+                                driver=args.driver, fault=args.fault, wave_dir=wave_dir, progress=progress,
+                                replay=replay)
                     line = format_report(rep)
                 bar.remove_task(task)
-                console.print(line, highlight=False)
+                con.print(line, highlight=False)
                 if rep["mismatches"] and args.bulk and rep.get("counterexample"):
-                    console.print(f"  {rep['counterexample']['message']}", highlight=False)
+                    con.print(f"  {rep['counterexample']['message']}", highlight=False)
                 reports.append(rep)
     total = sum(r["mismatches"] for r in reports)
     data = reports[0] if len(reports) == 1 else {
         "vectors": sum(r["vectors"] for r in reports), "mismatches": total,
         "vectors_per_second": None, "coverage": None, "checks": reports,
     }
-    if out_path:
-        write_text(out_path, dump(data))
+    if json_out:
+        write_text(json_out, dump(data))
     return 1 if total else 0
 
 
@@ -134,7 +157,11 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--wave-dir", metavar="DIR", help="where to write FST waveforms of failing vectors")
     s.add_argument("--bulk", action="store_true",
                    help="bulk mode: the bare core in a Verilator C++ harness (millions of vectors), not the bus")
-    s.add_argument("--fault", type=_fault, default=None, metavar="KIND[,key=value...]",
+    s.add_argument("--cbs", metavar="FILE", help="replay one configuration (a CBS file, out-of-range codes allowed; "
+                   "e.g. a counterexample of vpld-hw prove) on --inputs instead of the random plan")
+    s.add_argument("--inputs", metavar="FILE", help="with --cbs: its input vectors [N, inputs] (.csv or .npy; "
+                   "fixed point: values, converted to the nearest code)")
+    s.add_argument("--fault", type=fault_option, default=None, metavar="KIND[,key=value...]",
                    help="inject a deliberate bug into the design first (what the mutation test does), e.g. "
                         "fe-swap,layer=0,fab=1,a=0,b=3; kinds: fe-swap, mux-off-by-one, cbs-stuck0, wrong-fab")
     s.set_defaults(func=cmd_check)

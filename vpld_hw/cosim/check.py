@@ -250,15 +250,23 @@ def check(
     model: str = "bus",
     chunk: int = 200,
     progress: Callable[[int, int], None] | None = None,
+    replay: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """Run the plan through the simulated EHW on ``bus``; the report (JSON-able).
 
     On a mismatch the report's ``first_mismatch`` has the configuration, the
     input, both outputs and the diagnosis; ``wave_dir`` receives the FST files.
+    ``replay`` = (one configuration [n_fabs, muxes+1], its input vectors [V, inputs]
+    as bits or codes) runs just those instead of the plan (e.g. a counterexample of
+    ``vpld-hw prove``).
     """
     from .ehw import EhwSimEvaluator
 
-    p = plan(arch, vectors, seed, per_config=per_config)
+    if replay is None:
+        p = plan(arch, vectors, seed, per_config=per_config)
+    else:
+        p = Plan(np.asarray(replay[0], dtype=np.int64)[None], np.asarray(replay[1], dtype=np.int64)[None], ["replay"])
+        per_config = p.inputs.shape[1]
     t0 = time.perf_counter()
     want = reference_outputs(arch, p)
     soft_s = time.perf_counter() - t0
