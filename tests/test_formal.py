@@ -65,6 +65,22 @@ def test_reference_text_is_plain_verilog(hex55):
         reference.fe_verilog(hex55, 32)  # 5-bit field: codes 0..31
 
 
+@pytest.mark.parametrize("name", ["melanoma-f-16-3"])
+@pytest.mark.parametrize("q", [None, "Q2.13", "Q8.7", "Q1.2"])
+def test_two_derivations_of_the_sigmoid_rom_agree(name, q):
+    """The reference computes the sigmoid ROM from the formula in docs/fixed_point.md itself; it must
+    come out as vpld_hw.fixed's table (two derivations, compared here, shared nowhere)."""
+    from vpld_hw.fixed import FixedFormat
+
+    arch = resolve(name)
+    if q is not None:
+        m, n = (int(v) for v in q[1:].split("."))
+        arch = replace(arch, hardware=Hardware(arch.hardware.pipeline, m, n))
+    d, t, diff = reference.sigmoid_rom(arch)
+    fmt = FixedFormat.of(arch.hardware)
+    assert d == fmt.sigmoid_shift and (tuple(t), tuple(diff)) == fmt.sigmoid_table
+
+
 # ----------------------------------------------------------------------------- digital cores
 
 
@@ -217,6 +233,7 @@ def test_prove_command_counterexample_replays(cli, tmp_path):
     assert code == 1 and "FIRST MISMATCH" in stdout
     rep = json.loads((tmp_path / "r.json").read_text())
     assert sorted(p.name for p in cex.iterdir()) == ["README.txt", "cbs.json", "counterexample.json", "inputs.csv"]
+    assert "--fault mux-off-by-one,layer=1,fab=0,mux=2," in (cex / "README.txt").read_text()
     code, _, err = cli("eval", "hexapod-5-5", "--cbs", cex / "cbs.json", "--inputs", cex / "inputs.csv",
                        "--out", tmp_path / "y.csv", "--raw")
     assert code == 0, err

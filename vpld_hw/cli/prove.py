@@ -62,7 +62,7 @@ def cmd_prove(args: argparse.Namespace) -> int:
                         progress=lambda text, a=arch: status.update(f"{a.name}: {text}"))
         if rep.get("first_mismatch", {}).get("replayable"):
             where = cex_dir if len(archs) == 1 else cex_dir / arch.name
-            write_counterexample(rep, arch, where)
+            write_counterexample(rep, arch, where, fault=args.fault)
             rep["counterexample_dir"] = str(where)
         con.print(format_report(rep), highlight=False, soft_wrap=True)
         reports.append(rep)

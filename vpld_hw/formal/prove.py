@@ -177,9 +177,11 @@ def _core_stub(text: str, top: str, arch: Architecture) -> tuple[str, str, dict[
 
 
 # After reading: no undriven wire, no second driver, no combinational loop (check -assert), so a
-# misconnected port cannot leave a free value behind; x constants become free values (setundef -anyseq),
-# so nothing proven rests on a convenient choice for an undefined bit.
-_SANE = ["check -assert", "setundef -undriven -anyseq"]
+# misconnected port cannot leave a free value behind. Yosys writes the no-match input of a case that
+# names every code as x; opt_expr -mux_undef resolves such multiplexer inputs (the same way in both
+# designs, so identical logic still merges), and every other x becomes a free value in every clock
+# (setundef -anyseq), so nothing proven rests on a convenient choice for an undefined bit.
+_SANE = ["check -assert", "opt_expr -mux_undef", "setundef -undriven -anyseq"]
 
 
 def _prep(reads: Sequence[str]) -> list[str]:
@@ -190,9 +192,17 @@ def _lower(top: str) -> list[str]:
     return [f"hierarchy -top {top}", "flatten", "opt", "wreduce", "opt", "techmap", "opt -fast", ABC, "opt_clean"]
 
 
-def _miter_script(reads: Sequence[str], gold: str, gate: str, sat: str, pre: Sequence[str] = ()) -> list[str]:
-    return [*_prep(reads), *pre, f"miter -equiv -flatten -make_outputs {gold} {gate} miter", *_lower("miter"),
-            f"{sat} -show-inputs -show-outputs -dump_json cex.json miter"]
+def _miter_script(head: Sequence[str], gold: str, gate: str, sat: str, *, outputs: bool = False) -> list[str]:
+    """``head`` (reading and preparing both designs), the miter, its lowering to an AIG, ``sat``.
+
+    Without ``outputs`` the miter has ``trigger`` as its only output, so logic that optimisation merged
+    between the two designs drops out entirely (a fixed-point wiring proof becomes trivial); a
+    counterexample's outputs come from a second run with ``outputs`` and its inputs set
+    (:meth:`_Prover.prove_miter`)."""
+    flags = "-make_outputs " if outputs else ""
+    show = "-show-inputs -show-outputs" if outputs else "-show-inputs -show trigger"
+    return [*head, f"miter -equiv -flatten {flags}{gold} {gate} miter", *_lower("miter"),
+            f"{sat} {show} -dump_json cex.json miter"]
 
 
 def _sat(kind: str, timeout: float, steps: int = 0) -> str:
@@ -362,6 +372,21 @@ class _Prover:
     def run(self, files: dict[str, str], script: list[str], timeout: float | None = None) -> Run:
         return run(files, script, timeout=(timeout or self.timeout) + 60, cache=self.cache)
 
+    def prove_miter(self, files: dict[str, str], head: Sequence[str], gold: str, gate: str, kind: str,
+                    steps: int = 0, timeout: float | None = None) -> Run:
+        """The miter of ``gold`` and ``gate`` proven (``kind``: comb | induct); a combinational
+        counterexample is evaluated again with the miter's outputs, its inputs set."""
+        limit = timeout or self.timeout
+        r = self.run(files, _miter_script(head, gold, gate, _sat(kind, limit, steps)), timeout=limit)
+        if r.status == "counterexample" and kind == "comb" and r.trace:
+            sets = " ".join(f"-set {name} {len(v[0])}'b{v[0]}" for name, v in sorted(r.trace.items())
+                            if name.startswith("in_") and v and v[0])
+            e = self.run(files, _miter_script(head, gold, gate, f"sat -prove trigger 0 {sets}", outputs=True),
+                         timeout=limit)
+            if e.status == "counterexample" and e.trace:
+                r.trace = e.trace
+        return r
+
     def kind(self) -> tuple[str, int]:
         return ("induct", self.arch.n_layers + 2) if self.piped else ("comb", 0)
 
@@ -383,7 +408,7 @@ class _Prover:
         kind, steps = self.kind()
         files = {"gold.v": reference.core_verilog(self.arch, GOLD), "gate.v": self.gen}
         self.progress("core: generated core against the reference")
-        r = self.run(files, _miter_script(["gold.v", "gate.v"], GOLD, CORE, _sat(kind, self.timeout, steps)))
+        r = self.prove_miter(files, _prep(["gold.v", "gate.v"]), GOLD, CORE, kind, steps)
         p.absorb(r)
         if r.status == "counterexample":
             p.mismatch = self.core_mismatch(files, r, GOLD, CORE)
@@ -420,9 +445,6 @@ class _Prover:
     def fixed_core(self) -> Proof:
         arch = self.arch
         codes = list(range(1 << arch.fe_bits)) if self.codes is None else self.codes
-        for c in codes:
-            if not 0 <= c < 1 << arch.fe_bits:
-                raise VpldError(field="--fe-code", value=c, expected=f"an FE code 0..{(1 << arch.fe_bits) - 1}")
         t0 = time.perf_counter()
         p = Proof("core", "", "in parts: per distinct FAB module its multiplexers and, per FE code, the logic after "
                               "them (cut at the multiplexers), then the wiring with the FABs replaced by the reference "
@@ -501,6 +523,7 @@ class _Prover:
         if len(codes) > 1:
             body.append(f"  reg [{fb - 1}:0] fe;")
             body.append("  always @* begin")
+            body.append(f"    fe = {_lit(codes[0], fb)};")
             body.append("    case (k)")
             body += [f"      {i}: fe = {_lit(c, fb)};" for i, c in enumerate(codes)]
             body.append(f"      default: fe = {_lit(codes[0], fb)};")
@@ -562,7 +585,7 @@ class _Prover:
         if len(codes) == 1:
             return _lit(codes[0], fb), "", ""
         kb = max(1, (len(codes) - 1).bit_length())
-        lines = [f"  reg [{fb - 1}:0] fe;", "  always @* begin", "    case (k)"]
+        lines = [f"  reg [{fb - 1}:0] fe;", "  always @* begin", f"    fe = {_lit(codes[0], fb)};", "    case (k)"]
         lines += [f"      {i}: fe = {_lit(c, fb)};" for i, c in enumerate(codes)]
         lines += [f"      default: fe = {_lit(codes[0], fb)};", "    endcase", "  end"]
         return "fe", f"  input [{kb - 1}:0] k,\n", "\n".join(lines) + "\n"
@@ -571,10 +594,9 @@ class _Prover:
                 gate: str, body: str, cut: list[str]) -> dict:
         self.progress(f"core: {label}")
         files = {"gold.v": gold, "fab.v": body, "gate.v": gate}
-        script = ["read_verilog fab.v", "proc", "opt_clean", *cut, "read_verilog gold.v", "read_verilog gate.v", "proc",
-                  "memory", "opt_clean", *_SANE, f"miter -equiv -flatten -make_outputs {GOLD} {GATE} miter",
-                  *_lower("miter"), f"{_sat('comb', self.timeout)} -show-inputs -show-outputs -dump_json cex.json miter"]
-        r = self.run(files, script)
+        head = ["read_verilog fab.v", "proc", "opt_clean", *cut, "read_verilog gold.v", "read_verilog gate.v", "proc",
+                "memory", "opt_clean", *_SANE]
+        r = self.prove_miter(files, head, GOLD, GATE, "comb")
         out = {"part": label, "layer": layer + 1, "fabs": fabs, "codes": list(codes), "what": what,
                "status": r.status, "seconds": r.seconds, "cached": r.cached}
         if r.error:
@@ -624,7 +646,7 @@ class _Prover:
             roles = _fab_roles(mods[rep], arch, layer)
             files = {"gold.v": ref + self.fab_wrapper(GOLD, "ref_fab", layer, codes, free),
                      "gate.v": mods[rep] + "\n" + self.fab_wrapper(GATE, rep + " ", layer, codes, free, roles)}
-            r = self.run(files, _miter_script(["gold.v", "gate.v"], GOLD, GATE, _sat("comb", limit)), timeout=limit)
+            r = self.prove_miter(files, _prep(["gold.v", "gate.v"]), GOLD, GATE, "comb", timeout=limit)
             out.update(what=what, status=r.status, seconds=r.seconds, cached=r.cached)
             if r.error:
                 out["error"] = r.error
@@ -669,7 +691,7 @@ class _Prover:
                     swap.append(f"chtype -map {n[1:]} {made[key]}")
         kind, steps = self.kind()
         files = {"gold.v": reference.core_verilog(arch, GOLD), "gate.v": self.gen, "fabs.v": refs}
-        r = self.run(files, _miter_script(list(files), GOLD, CORE, _sat(kind, self.timeout, steps), pre=swap))
+        r = self.prove_miter(files, [*_prep(list(files)), *swap], GOLD, CORE, kind, steps)
         out = {"part": "wiring (CBS slicing, layers" + (", registers" if self.piped else "") + ") with the reference FABs",
                "what": "wiring", "status": r.status, "seconds": r.seconds, "cached": r.cached}
         if r.error:
@@ -802,7 +824,7 @@ class _Prover:
         kind, steps = self.kind()
         files = {"gold.v": self.gen + wrapper, "gate.v": text}
         self.progress("frozen: frozen export against the reconfigurable core")
-        r = self.run(files, _miter_script(["gold.v", "gate.v"], GOLD, module, _sat(kind, self.timeout, steps)))
+        r = self.prove_miter(files, _prep(["gold.v", "gate.v"]), GOLD, module, kind, steps)
         p.absorb(r)
         if r.status == "counterexample" and r.trace:
             if self.piped:
@@ -864,6 +886,9 @@ def prove(
     if codes is not None and not arch.hardware.fixed:
         raise VpldError("a digital core is proven whole", field="--fe-code", value=list(codes),
                         expected="no --fe-code for a digital architecture")
+    for c in codes or ():
+        if not 0 <= c < 1 << arch.fe_bits:
+            raise VpldError(field="--fe-code", value=c, expected=f"an FE code 0..{(1 << arch.fe_bits) - 1}")
     if not (core or buses or freeze is not None):
         raise VpldError("nothing to prove", field="targets", expected="the core, a --bus or --freeze")
     t0 = time.perf_counter()
@@ -919,7 +944,7 @@ def format_report(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def write_counterexample(rep: dict, arch: Architecture, out) -> list[str]:
+def write_counterexample(rep: dict, arch: Architecture, out, fault: Any = None) -> list[str]:
     """Write the first mismatch of ``rep`` as replay files into directory ``out`` (all or nothing):
     ``cbs.json`` (raw codes allowed), ``inputs.csv`` (one vector; fixed point: the codes' values),
     ``counterexample.json`` (the report) and ``README.txt`` (the replay commands). Returns the file names."""
@@ -941,7 +966,11 @@ def write_counterexample(rep: dict, arch: Architecture, out) -> list[str]:
     else:
         inputs = "\n".join(",".join(str(int(v)) for v in row) for row in x) + "\n"
     src = arch.source or arch.name
-    fault = "" if rep.get("fault") is None else " --fault KIND,..."
+    if fault is not None:  # the --fault option that rebuilds the same mutant
+        fault = " --fault " + ",".join([fault.kind] + [f"{k}={getattr(fault, k)}" for k in
+                                                       ("layer", "fab", "mux", "a", "b", "bit")])
+    else:
+        fault = "" if rep.get("fault") is None else " --fault KIND,... (the fault of the proof)"
     readme = "\n".join([
         f"Counterexample of `vpld-hw prove {arch.name}` ({first['target']}): {first['diagnosis']['message']}.",
         "",

@@ -169,6 +169,7 @@ def _fixed_functions(arch: Architecture) -> list[str]:
             lines += [f"      if (mag > {u}'d{end}) mag = {u}'d{end};"]
         lines += [
             f"      seg = mag >> {d};",
+            f"      yp = 0; slope = 0;",
             f"      case (seg)",
         ]
         lines += [f"        {i}: begin yp = {v}; slope = {s}; end" for i, (v, s) in enumerate(zip(t, diff))
@@ -229,6 +230,7 @@ class _Body:
         """``case`` over ``sel``: signal s for s < len(signals), else 0."""
         out = self.reg(stem)
         self.lines.append(f"  always @* begin")
+        self.lines.append(f"    {out} = {self.zero()};  // (also where every code has a branch: no undefined value)")
         self.lines.append(f"    case ({sel})")
         for s, sig in enumerate(signals):
             self.lines.append(f"      {s}: {out} = {sig};")
@@ -266,6 +268,7 @@ class _Body:
         values = [self.expr(e, operands, memo) for e in table.exprs]
         pre = self.reg(f"{stem}_v" if self.fixed else stem)
         self.lines.append(f"  always @* begin")
+        self.lines.append(f"    {pre} = {self.zero()};")
         self.lines.append(f"    case ({sel})")
         for code, v in enumerate(values):
             self.lines.append(f"      {code}: {pre} = {v};")
