@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import VpldError
-from .common import Parser, console, dump, out_path, positive, run_bench, seed, write_text
+from .common import Parser, console, dump, ehw_master_option, ehw_options, out_path, positive, run_bench, seed, write_text
 
 ALL = "all"
 
@@ -86,6 +86,11 @@ def cmd_check(args: argparse.Namespace) -> int:
         buses = [args.bus or "axi"]
     if args.driver and (len(buses) != 1 or args.bulk):
         raise VpldError(field="--driver", value=args.driver, expected="one --bus (and no --bulk)")
+    if args.ehw_master and args.bulk:
+        raise VpldError(field="--ehw-master", value=args.ehw_master, expected="no --ehw-master with --bulk (no bus)")
+    if args.ehw_master == "fast" and args.driver == "axi-lite":
+        raise VpldError(field="--driver", value=args.driver,
+                        expected="axi with --ehw-master fast (cocotbext-axi's master is a cocotb master)")
     replay = _replay(args, archs)
     reports = []
     con = console()
@@ -114,7 +119,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
                     rep = check(arch, bus=bus, vectors=args.vectors, seed=args.seed, per_config=args.per_config,
                                 driver=args.driver, fault=args.fault, wave_dir=wave_dir, progress=progress,
-                                replay=replay)
+                                replay=replay, **ehw_options(args))
                     line = format_report(rep)
                 bar.remove_task(task)
                 con.print(line, highlight=False)
@@ -148,7 +153,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--bus", choices=BUSES + (ALL,), default=None,
                    help="the generated top level to drive (default axi; with ARCH=all: every bus)")
     s.add_argument("--driver", choices=BUS_DRIVERS, default=None,
-                   help="the cocotb master: axi (ours, AXI3) or axi-lite (cocotbext-axi) on the axi bus")
+                   help="the cocotb master: axi (ours, AXI3) or axi-lite (cocotbext-axi, implies --ehw-master cocotb) "
+                        "on the axi bus")
+    ehw_master_option(s)
     s.add_argument("--vectors", type=positive("--vectors"), default=2000, help="input vectors (directed ones included)")
     s.add_argument("--per-config", type=positive("--per-config"), default=10,
                    help="vectors per configuration (a reconfiguration after each group)")
