@@ -40,6 +40,14 @@ def hex55():
     return resolve("hexapod-5-5")
 
 
+@pytest.fixture(scope="module")
+def tiny():
+    """A small digital VPLD (4 inputs, layers [2, 2]: 44 CBS bits, two CBS words, one IN and one OUT word).
+    The hand-made bus mutants are refuted on it: the same top and harness code as for hexapod-5-5, a
+    shorter access sequence and so a much smaller SAT problem."""
+    return Architecture.build("tiny-4-2-2", 4, [2, 2], "logic32")
+
+
 # ----------------------------------------------------------------------------- independence
 
 
@@ -171,18 +179,18 @@ def test_bus_top_proven(hex55, bus):
 
 
 @pytest.mark.parametrize("bus", ["pio", "axi"])
-def test_bus_top_with_misrouted_cbs_is_refuted(hex55, bus, monkeypatch):
+def test_bus_top_with_misrouted_cbs_is_refuted(tiny, bus, monkeypatch):
     """The transparency proof is not vacuous: a top that hands the core a rotated CBS fails it."""
     _mutate_top(monkeypatch, r"(\\\S+\.core  core \(\n    \.cbs\()cbs(\))",
                 lambda a: rf"\g<1>{{cbs[{a.cbs_bits - 2}:0], cbs[{a.cbs_bits - 1}]}}\2")
-    rep = prove(hex55, core=False, buses=[bus], cache=False)
+    rep = prove(tiny, core=False, buses=[bus], cache=False)
     assert rep["proofs"][0]["status"] == "counterexample", rep
-    assert len(rep["first_mismatch"]["cbs"]) == hex55.n_fabs
+    assert len(rep["first_mismatch"]["cbs"]) == tiny.n_fabs
 
 
-def test_bus_top_with_a_wrong_read_path_is_refuted(hex55, monkeypatch):
+def test_bus_top_with_a_wrong_read_path_is_refuted(tiny, monkeypatch):
     _mutate_top(monkeypatch, r"(\\\S+\.regs  regs \((?:\n    \.[^\n]*)*?\n    \.y\()y(\))", lambda a: r"\g<1>~y\2")
-    rep = prove(hex55, core=False, buses=["axi"], cache=False)
+    rep = prove(tiny, core=False, buses=["axi"], cache=False)
     assert rep["proofs"][0]["status"] == "counterexample"
     assert "read word" in rep["first_mismatch"]["diagnosis"]["message"]
 
