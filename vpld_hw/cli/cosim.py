@@ -31,7 +31,7 @@ def _buses(arg: str | None) -> list[str]:
     return [arg]
 
 
-def _fault(text: str):
+def fault_option(text: str):
     """``KIND[,key=value...]``, e.g. ``fe-swap,layer=0,fab=1,a=0,b=3`` (see vpld_hw.gen.faults)."""
     from ..gen.faults import KINDS, Fault
 
@@ -46,6 +46,28 @@ def _fault(text: str):
                 f"--fault {item!r}: expected key=integer with key layer, fab, mux, a, b or bit")
         opts[key] = int(value)
     return Fault(kind, **opts)
+
+
+def _replay(args: argparse.Namespace, archs):
+    """``--cbs FILE --inputs FILE``: one configuration (out-of-range codes allowed) and its input vectors
+    (a counterexample of ``vpld-hw prove``), as (flat config, inputs as bits or fixed-point codes)."""
+    if args.cbs is None and args.inputs is None:
+        return None
+    if args.cbs is None or args.inputs is None or len(archs) != 1 or args.bulk:
+        raise VpldError(field="--cbs/--inputs", value=args.cbs or args.inputs,
+                        expected="both, with one architecture and no --bulk")
+    from ..cbs import load as load_cbs
+    from ..evaluator import check_inputs
+    from .common import read_array
+
+    arch = archs[0]
+    config = load_cbs(arch, args.cbs, strict=False)
+    x = check_inputs(arch, read_array(args.inputs, "--inputs"), source=args.inputs)
+    if arch.hardware.fixed:
+        from ..fixed import to_fixed
+
+        x = to_fixed(x, arch.hardware)
+    return config.flat, x.astype("int64")
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -69,6 +91,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     if args.ehw_master == "fast" and args.driver == "axi-lite":
         raise VpldError(field="--driver", value=args.driver,
                         expected="axi with --ehw-master fast (cocotbext-axi's master is a cocotb master)")
+    replay = _replay(args, archs)
     reports = []
     con = console()
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
@@ -96,7 +119,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
                     rep = check(arch, bus=bus, vectors=args.vectors, seed=args.seed, per_config=args.per_config,
                                 driver=args.driver, fault=args.fault, wave_dir=wave_dir, progress=progress,
-                                **ehw_options(args))
+                                replay=replay, **ehw_options(args))
                     line = format_report(rep)
                 bar.remove_task(task)
                 con.print(line, highlight=False)
@@ -141,7 +164,11 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--wave-dir", metavar="DIR", help="where to write FST waveforms of failing vectors")
     s.add_argument("--bulk", action="store_true",
                    help="bulk mode: the bare core in a Verilator C++ harness (millions of vectors), not the bus")
-    s.add_argument("--fault", type=_fault, default=None, metavar="KIND[,key=value...]",
+    s.add_argument("--cbs", metavar="FILE", help="replay one configuration (a CBS file, out-of-range codes allowed; "
+                   "e.g. a counterexample of vpld-hw prove) on --inputs instead of the random plan")
+    s.add_argument("--inputs", metavar="FILE", help="with --cbs: its input vectors [N, inputs] (.csv or .npy; "
+                   "fixed point: values, converted to the nearest code)")
+    s.add_argument("--fault", type=fault_option, default=None, metavar="KIND[,key=value...]",
                    help="inject a deliberate bug into the design first (what the mutation test does), e.g. "
                         "fe-swap,layer=0,fab=1,a=0,b=3; kinds: fe-swap, mux-off-by-one, cbs-stuck0, wrong-fab")
     s.set_defaults(func=cmd_check)

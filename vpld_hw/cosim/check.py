@@ -250,6 +250,7 @@ def check(
     model: str = "bus",
     chunk: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    replay: tuple[np.ndarray, np.ndarray] | None = None,
     master: str | None = None,
 ) -> dict[str, Any]:
     """Run the plan through the simulated EHW on ``bus``; the report (JSON-able).
@@ -259,13 +260,20 @@ def check(
     :mod:`vpld_hw.cosim.ehw`. ``chunk``: configurations per request (default
     2000 on the fast path, 200 through cocotb). On a mismatch the report's
     ``first_mismatch`` has the configuration, the input, both outputs and the
-    diagnosis; ``wave_dir`` receives the waveforms.
+    diagnosis; ``wave_dir`` receives the waveforms. ``replay`` = (one
+    configuration [n_fabs, muxes+1], its input vectors [V, inputs] as bits or
+    codes) runs just those instead of the plan (e.g. a counterexample of
+    ``vpld-hw prove``).
     """
     from .ehw import EhwSimEvaluator, resolve_master
 
     master = resolve_master(master, driver)
     chunk = chunk or (2000 if master == "fast" else 200)
-    p = plan(arch, vectors, seed, per_config=per_config)
+    if replay is None:
+        p = plan(arch, vectors, seed, per_config=per_config)
+    else:
+        p = Plan(np.asarray(replay[0], dtype=np.int64)[None], np.asarray(replay[1], dtype=np.int64)[None], ["replay"])
+        per_config = p.inputs.shape[1]
     t0 = time.perf_counter()
     want = reference_outputs(arch, p)
     soft_s = time.perf_counter() - t0
