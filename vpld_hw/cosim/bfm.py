@@ -50,7 +50,7 @@ import numpy as np
 
 from ..arch import Architecture
 from ..cache import cache_dir, staged_dir
-from ..driver.bus import RESPONSE_NAMES, Bus, BusError, DriverError, Read, Wait, Write, check_write
+from ..driver.bus import RESPONSE_NAMES, BatchBus, BusError, DriverError, Read, Wait, Write, check_write
 from ..errors import VpldError
 from .verilator import (
     check_compilers,
@@ -418,7 +418,7 @@ def _timeout_error(bus: str, sig: int, op: Any, clocks: int, module: str) -> Vpl
                      field="ehw-sim", value=module)
 
 
-class BfmBus(Bus):
+class BfmBus(BatchBus):
     """The driver's blocking :class:`~vpld_hw.driver.bus.Bus` over a :class:`BfmProcess`: one batch, one exchange.
 
     Counts as every Bus does (``reads``, ``writes``, ``waited_clocks``; failed
@@ -442,18 +442,6 @@ class BfmBus(Bus):
 
     def counts(self) -> dict[str, Any]:
         return {**super().counts(), "cycles": self.cycles}
-
-    def _read32(self, offset: int) -> tuple[int, str]:  # Bus.read32 / write32 go through execute
-        raise NotImplementedError
-
-    def read32(self, offset: int) -> int:
-        return self.execute([Read(offset)])[0]
-
-    def write32(self, offset: int, value: int, strobe: int = 0xF) -> None:
-        self.execute([Write(offset, value, strobe)])
-
-    def wait(self, clocks: int) -> None:
-        self.execute([Wait(clocks)])
 
     @staticmethod
     def encode(batch: Sequence[Any]) -> tuple[bytes, array, int]:

@@ -215,14 +215,7 @@ def run_script(b: Build, ops: list[dict[str, Any]], *, timeout_cycles: int = 200
                 log_file=Path(tmp) / "sim.log",
                 waves=wave is not None,
             )
-        failures = [
-            (tc.get("name"), (f.get("message") or "")[:500])
-            for tc in ET.parse(xml).getroot().iter("testcase")
-            for f in list(tc.iter("failure")) + list(tc.iter("error"))
-        ]
-        if failures or not result.exists():
-            log = (Path(tmp) / "sim.log").read_text()[-3000:] if (Path(tmp) / "sim.log").exists() else ""
-            raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=b.module)
+        _check_testbench(xml, result, Path(tmp), b.module)
         if wave is not None:
             dumps = [p for pat in ("*.fst", "*.vcd") for d in (Path(tmp), b.sim_dir) for p in sorted(d.glob(pat))]
             if not dumps:
@@ -268,12 +261,17 @@ def run_uart(b: Build, steps: list[dict[str, Any]], *, quiet_bytes: int = 64) ->
                 results_xml=str(Path(tmp) / "results.xml"),
                 log_file=Path(tmp) / "sim.log",
             )
-        failures = [
-            (tc.get("name"), (f.get("message") or "")[:500])
-            for tc in ET.parse(xml).getroot().iter("testcase")
-            for f in list(tc.iter("failure")) + list(tc.iter("error"))
-        ]
-        if failures or not result.exists():
-            log = (Path(tmp) / "sim.log").read_text()[-3000:] if (Path(tmp) / "sim.log").exists() else ""
-            raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=b.module)
+        _check_testbench(xml, result, Path(tmp), b.module)
         return json.loads(result.read_text())
+
+
+def _check_testbench(xml, result: Path, tmp: Path, module: str) -> None:
+    """Raise with the failing test cases and the simulation log's end unless the testbench passed."""
+    failures = [
+        (tc.get("name"), (f.get("message") or "")[:500])
+        for tc in ET.parse(xml).getroot().iter("testcase")
+        for f in list(tc.iter("failure")) + list(tc.iter("error"))
+    ]
+    if failures or not result.exists():
+        log = (tmp / "sim.log").read_text()[-3000:] if (tmp / "sim.log").exists() else ""
+        raise VpldError(f"testbench failed: {failures}\n{log}", field="cosim", value=module)

@@ -84,6 +84,7 @@ else:  # copied onto the board without vpld_hw
 __all__ = [
     "RESPONSE_NAMES",
     "AsyncBus",
+    "BatchBus",
     "Bus",
     "BusError",
     "DriverError",
@@ -214,6 +215,23 @@ class Bus(_Counts):
 
     def _write32(self, offset: int, value: int, strobe: int) -> str:
         """One write: the response name."""
+        raise NotImplementedError
+
+
+class BatchBus(Bus):
+    """A Bus whose transport takes whole batches: subclasses implement ``execute``; a single
+    access is a batch of one (the UART link, the simulator's C++ bus master)."""
+
+    def read32(self, offset: int) -> int:
+        return self.execute([Read(offset)])[0]
+
+    def write32(self, offset: int, value: int, strobe: int = 0xF) -> None:
+        self.execute([Write(offset, value, strobe)])
+
+    def wait(self, clocks: int) -> None:
+        self.execute([Wait(clocks)])
+
+    def execute(self, batch: Iterable[Op]) -> list[int | None]:
         raise NotImplementedError
 
 

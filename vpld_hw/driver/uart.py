@@ -55,9 +55,9 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 if __package__:
-    from .bus import Bus, BusError, DriverError, Read, Wait, Write, check_write
+    from .bus import BatchBus, BusError, DriverError, Read, Wait, Write, check_write
 else:
-    from bus import Bus, BusError, DriverError, Read, Wait, Write, check_write
+    from bus import BatchBus, BusError, DriverError, Read, Wait, Write, check_write
 
 __all__ = [
     "DEFAULT_BAUD",
@@ -194,7 +194,7 @@ def open_serial(port: str, baud: int = DEFAULT_BAUD, **options: Any) -> Any:
                           expected="the board's serial device (e.g. /dev/ttyUSB0) and a baud it supports") from None
 
 
-class UartBus(Bus):
+class UartBus(BatchBus):
     """The driver's blocking :class:`~vpld_hw.driver.bus.Bus` over a serial port: batches of ops -> frames.
 
     ``port``: anything with pyserial's ``write(bytes)``, ``read(n)`` (returning what arrived
@@ -232,15 +232,6 @@ class UartBus(Bus):
 
     def counts(self) -> dict[str, int]:
         return {**super().counts(), "frames": self.frames, "bytes_out": self.bytes_out, "bytes_in": self.bytes_in}
-
-    def read32(self, offset: int) -> int:
-        return self.execute([Read(offset)])[0]
-
-    def write32(self, offset: int, value: int, strobe: int = 0xF) -> None:
-        self.execute([Write(offset, value, strobe)])
-
-    def wait(self, clocks: int) -> None:
-        self.execute([Wait(clocks)])
 
     def resync(self, quiet: float = 0.2) -> None:
         """Drop whatever the line still brings until it has been quiet for ``quiet`` s (after a link error)."""

@@ -31,7 +31,7 @@ _OKAY, _SLVERR, _DECERR = RESPONSES["okay"], RESPONSES["slverr"], RESPONSES["dec
 _FIXED, _INCR = 0b00, 0b01
 
 
-def _access_port(addr_bits: int) -> dict:
+def access_port(addr_bits: int) -> dict:
     """The master side of :class:`vpld_hw.gen.regfile.RegisterFile`'s access port."""
     return {
         "reg_addr": Out(addr_bits),
@@ -65,7 +65,7 @@ def _bus_members(ports) -> dict:
 class AxiSlave(wiring.Component):
     def __init__(self, addr_bits: int):
         self.addr_bits = addr_bits
-        super().__init__({**_bus_members(axi_ports(addr_bits)), **_access_port(addr_bits)})
+        super().__init__({**_bus_members(axi_ports(addr_bits)), **access_port(addr_bits)})
 
     def elaborate(self, platform):
         m = Module()
@@ -136,7 +136,7 @@ class AxiSlave(wiring.Component):
 class AvalonSlave(wiring.Component):
     def __init__(self, addr_bits: int):
         self.addr_bits = addr_bits
-        super().__init__({**_bus_members(avalon_ports(addr_bits)), **_access_port(addr_bits)})
+        super().__init__({**_bus_members(avalon_ports(addr_bits)), **access_port(addr_bits)})
 
     def elaborate(self, platform):
         m = Module()

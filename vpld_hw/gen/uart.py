@@ -33,6 +33,7 @@ from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from ..driver.uart import END, ESC, ESC_END, ESC_ESC, FLAG_START, OP_READ, OP_WRITE, STATUS_CODES
+from .bus import access_port
 from .regmap import RESPONSES, RegMap
 
 __all__ = ["UartBridge", "UartRx", "UartTx", "crc16_next"]
@@ -171,14 +172,7 @@ class UartBridge(wiring.Component):
             "uart_tx": Out(1, init=1),
             "busy": Out(1),
             "error": Out(1),
-            "reg_addr": Out(regmap.addr_bits),
-            "reg_stb": Out(1),
-            "reg_we": Out(1),
-            "reg_wdata": Out(32),
-            "reg_wstrb": Out(4),
-            "reg_rdata": In(32),
-            "reg_resp": In(2),
-            "reg_settling": In(1),
+            **access_port(regmap.addr_bits),
         })
 
     def elaborate(self, platform):
