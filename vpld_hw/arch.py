@@ -33,14 +33,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import VpldError, unknown_key
-from .fe import FETable, get_table, table_from_spec
+from .fe import FETable, get_table, multiplier_slots, table_from_spec
 
 __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -84,11 +84,19 @@ class Hardware:
     2 clocks for its 2 layers). ``qformat`` (float VPLDs only): the signed
     fixed-point format ``Qm.n`` of the hardware F-VPLD, 1 sign + m integer + n
     fraction bits, whose bit-exact soft model is :mod:`vpld_hw.fixed`.
+    ``fe_stages`` (fixed point with ``pipeline = "layer"`` only, default 0): a
+    balanced pipeline of that many clocks inside each FE: the saturated outputs of
+    the first ``fe_stages`` shared multipliers are registered (with ``fe_stages`` =
+    multipliers + 1 also the function's value, before the output function), every
+    signal that skips a stage is delayed to it, and the FE output is padded to
+    exactly ``fe_stages`` clocks (:mod:`vpld_hw.gen.fe_fixed`). Values are
+    unchanged: only when they appear.
     """
 
     pipeline: str = "layer"
     int_bits: int | None = None
     frac_bits: int | None = None
+    fe_stages: int = 0
 
     @property
     def fixed(self) -> bool:
@@ -104,14 +112,18 @@ class Hardware:
         return None if self.frac_bits is None else f"Q{self.int_bits}.{self.frac_bits}"
 
     def latency(self, n_layers: int) -> int:
-        """Clocks from a new input or commit to the outputs that answer it."""
-        return n_layers if self.pipeline == "layer" else 0
+        """Clocks from a new input or commit to the outputs that answer it: per layer
+        its register (``pipeline = "layer"``) plus the FE's inner registers."""
+        return n_layers * ((1 if self.pipeline == "layer" else 0) + self.fe_stages)
 
     def canonical(self) -> dict:
-        return {"pipeline": self.pipeline, "qformat": self.qformat}
+        out = {"pipeline": self.pipeline, "qformat": self.qformat}
+        if self.fe_stages:  # absent when 0: every design without it keeps its hw_hash
+            out["fe_stages"] = self.fe_stages
+        return out
 
 
-def _hardware_from(data: Any, datatype: str, source: str | None) -> Hardware:
+def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None) -> Hardware:
     if not isinstance(data, Mapping):
         raise VpldError(source=source, field="hardware", value=data, expected="a table")
     for key in data:
@@ -123,6 +135,14 @@ def _hardware_from(data: Any, datatype: str, source: str | None) -> Hardware:
             source=source, field="hardware.pipeline", value=pipeline, expected=" or ".join(map(repr, PIPELINES))
         )
     if datatype == "digital":
+        if "fe_stages" in data:
+            raise VpldError(
+                "a digital FE is one LUT",
+                source=source,
+                field="hardware.fe_stages",
+                value=data["fe_stages"],
+                expected="no fe_stages (it applies to fixed-point float VPLDs only)",
+            )
         if "qformat" in data:
             raise VpldError(
                 "a digital VPLD has 1-bit signals",
@@ -141,7 +161,25 @@ def _hardware_from(data: Any, datatype: str, source: str | None) -> Hardware:
             value=q,
             expected="'Qm.n' with m >= 1 integer and n >= 1 fraction bits, 1 + m + n <= 32 (e.g. 'Q4.11')",
         )
-    return Hardware(pipeline, int(m[1]), int(m[2]))
+    slots = multiplier_slots(table)
+    stages = data.get("fe_stages", 0)
+    if not _is_int(stages) or not 0 <= stages <= slots + 1:
+        raise VpldError(
+            source=source,
+            field="hardware.fe_stages",
+            value=stages,
+            expected=f"an integer 0..{slots + 1} (FE table {table.name!r} has {slots} shared multipliers; "
+            f"{slots + 1} also registers the value before the output function)",
+        )
+    if stages and pipeline != "layer":
+        raise VpldError(
+            "an FE pipeline needs the layer registers (a one-vector-per-clock core)",
+            source=source,
+            field="hardware.fe_stages",
+            value=stages,
+            expected='0 with pipeline = "combinational", or pipeline = "layer"',
+        )
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages)
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,7 +296,7 @@ class Architecture:
             description=description,
             thesis=dict(thesis),
             source=source,
-            hardware=_hardware_from(data.get("hardware", {}), datatype, source),
+            hardware=_hardware_from(data.get("hardware", {}), datatype, table, source),
         )
 
     @classmethod
@@ -461,6 +499,7 @@ class Architecture:
             "hardware": {
                 "pipeline": self.hardware.pipeline,
                 "qformat": self.hardware.qformat,
+                "fe_stages": self.hardware.fe_stages,
                 "latency": self.hardware.latency(self.n_layers),
                 "hw_hash": self.hw_hash,
             },

@@ -29,8 +29,11 @@ __all__ = [
     "OUTPUT_FUNCTIONS",
     "VARIABLES",
     "builtin_tables",
+    "expr_key",
     "get_table",
+    "multiplier_slots",
     "parse",
+    "products",
     "table_from_spec",
 ]
 
@@ -155,6 +158,49 @@ def consts_of(expr: Expr) -> list:
     if expr[0] == "var":
         return []
     return [c for e in expr[1:] for c in consts_of(e)]
+
+
+def expr_key(expr: Expr) -> tuple:
+    """A key equal for expressions the fixed-point rules evaluate identically.
+
+    Saturating ``+`` and floor ``*`` are commutative (``a*b`` is ``b*a`` bit for
+    bit), so their operands are put in a canonical order; nothing is
+    reassociated (saturation is not associative).
+    """
+    if expr[0] in ("var", "const"):
+        return expr
+    keys = [expr_key(e) for e in expr[1:]]
+    if expr[0] in ("add", "mul"):
+        keys.sort(key=repr)
+    return (expr[0], *keys)
+
+
+def products(expr: Expr) -> list:
+    """expr_keys of the distinct '*' nodes of ``expr`` in post-order (operands before the node).
+
+    Product ``j`` of a function is what the fixed-point FE generator binds to its
+    shared multiplier ("slot") ``j``: a chain ``((A*B)*C)*D`` uses slots 0, 1, 2.
+    """
+    out: list = []
+
+    def go(e: Expr) -> None:
+        if e[0] in ("var", "const"):
+            return
+        for a in e[1:]:
+            go(a)
+        if e[0] == "mul":
+            k = expr_key(e)
+            if k not in out:
+                out.append(k)
+
+    go(expr)
+    return out
+
+
+def multiplier_slots(table: "FETable") -> int:
+    """Shared multipliers a reconfigurable fixed-point FE of ``table`` needs: the most
+    distinct products of one function (only one function is active at a time)."""
+    return max((len(products(e)) for e in table.exprs), default=0)
 
 
 # --------------------------------------------------------------------------- rendering

@@ -86,7 +86,7 @@ import numpy as np
 from .arch import Architecture, Hardware
 from .cbs import check_configs
 from .errors import VpldError
-from .fe import Expr, FETable
+from .fe import Expr, FETable, expr_key
 
 __all__ = [
     "NUMPY",
@@ -252,21 +252,6 @@ def _apply(op: str, args: list, fmt: FixedFormat, ops: Ops) -> Any:
 def to_fixed_scalar(x: float, fmt: FixedFormat) -> int:
     """One number to its code (round half up, saturate); used for expression constants."""
     return min(max(math.floor(float(x) * fmt.one + 0.5), fmt.min), fmt.max)
-
-
-def expr_key(expr: Expr) -> tuple:
-    """A key equal for expressions the rules evaluate identically.
-
-    Saturating ``+`` and floor ``*`` are commutative (``a*b`` is ``b*a`` bit for
-    bit), so their operands are put in a canonical order; nothing is
-    reassociated (saturation is not associative).
-    """
-    if expr[0] in ("var", "const"):
-        return expr
-    keys = [expr_key(e) for e in expr[1:]]
-    if expr[0] in ("add", "mul"):
-        keys.sort(key=repr)
-    return (expr[0], *keys)
 
 
 def eval_expr(

@@ -34,7 +34,7 @@ from amaranth.hdl import Const, Module, Mux, Signal, Value, signed, unsigned
 
 from ..arch import Hardware
 from ..errors import VpldError
-from ..fe import FETable
+from ..fe import FETable, multiplier_slots, products
 from ..fixed import FixedFormat, Ops, check_table, eval_expr, expr_key, output_function
 
 __all__ = ["MultiplierBinding", "fixed_fe", "fixed_fe_const", "multiplier_binding", "shared_multipliers"]
@@ -153,24 +153,6 @@ class MultiplierBinding:
         return sum(len(port) for ops in self.operands for port in ops)
 
 
-def _products(expr) -> list:
-    """expr_keys of the distinct '*' nodes of ``expr`` in post-order (operands before the node)."""
-    out: list = []
-
-    def go(e) -> None:
-        if e[0] in ("var", "const"):
-            return
-        for a in e[1:]:
-            go(a)
-        if e[0] == "mul":
-            k = expr_key(e)
-            if k not in out:
-                out.append(k)
-
-    go(expr)
-    return out
-
-
 def multiplier_binding(table: FETable) -> MultiplierBinding:
     """Bind the ``*`` nodes of every function of ``table`` onto the fewest shared multipliers.
 
@@ -182,7 +164,7 @@ def multiplier_binding(table: FETable) -> MultiplierBinding:
     with the same operands. Derived from the parsed trees only, so user tables
     are bound the same way.
     """
-    slot_of = tuple({k: j for j, k in enumerate(_products(e))} for e in table.exprs)
+    slot_of = tuple({k: j for j, k in enumerate(products(e))} for e in table.exprs)
     slots = max((len(s) for s in slot_of), default=0)
     # per slot and function: the slot keys of the product's two operands
     pairs: list[dict[int, tuple]] = [{} for _ in range(slots)]
@@ -261,6 +243,8 @@ def fixed_fe(m: Module, table: FETable, hw: Hardware, sel: Value, *operands: Val
         )
     ops = _AmaranthOps(m, fmt, name)
     bind = multiplier_binding(table)
+    if hw.fe_stages:
+        return _fixed_fe_staged(m, table, fmt, args, sel, ops, bind, hw.fe_stages, name)
     nodes: dict = {}
 
     def value(sk):
@@ -319,8 +303,168 @@ def fixed_fe_const(m: Module, table: FETable, hw: Hardware, fn_index: int, *oper
         m.d.comb += y.eq(0)
         return y
     ops = _AmaranthOps(m, fmt, name)
+    if hw.fe_stages:
+        m.d.comb += y.eq(_fixed_fe_const_staged(m, table, fmt, args, fn_index, ops, hw.fe_stages, name))
+        return y
     m.d.comb += y.eq(output_function(table.output, eval_expr(table.exprs[fn_index], args, fmt, ops), fmt, ops))
     return y
+
+
+# --------------------------------------------------------------------------- the FE pipeline
+#
+# ``[hardware] fe_stages = N`` (vpld_hw.arch.Hardware): a balanced pipeline of exactly N
+# clocks inside the FE. The saturated output of shared multiplier j is registered when
+# j < N (slots are numbered in each function's post-order, so along any dependency
+# chain slot numbers rise and a chain crosses at most N of these registers); with
+# N = slots + 1 the function's value before the output function is registered too.
+# Every value has a *stage* (registers behind it, constants none); an operation reads
+# its operands delayed to the latest of their stages (shift registers, shared per value
+# and stage), and the output is padded to stage N. So every path from the operands to
+# the output crosses exactly N registers: the FE is f(operands N clocks ago) for every
+# function, one vector per clock, with the same values as the combinational FE.
+# The FE code (``sel``) is not delayed: like the layer registers, a configuration
+# change takes effect at every stage at once (the driver waits LATENCY clocks).
+
+
+class _Stages:
+    """Stage bookkeeping and delay registers of a balanced FE pipeline in module ``m``."""
+
+    def __init__(self, m: Module, width: int, prefix: str) -> None:
+        self.m, self.width, self.prefix = m, width, prefix
+        self.stage: dict[int, tuple[Any, int | None]] = {}  # id -> (value kept alive, stage)
+        self.delayed: dict[tuple[int, int], Signal] = {}
+        self.count = 0
+
+    def put(self, v: Any, stage: int | None) -> Any:
+        self.stage[id(v)] = (v, stage)
+        return v
+
+    def of(self, v: Any) -> int | None:
+        if isinstance(v, Const):
+            return None
+        return self.stage[id(v)][1]
+
+    def level(self, values: Sequence[Any]) -> int:
+        return max((s for s in map(self.of, values) if s is not None), default=0)
+
+    def register(self, v: Any, name: str) -> Signal:
+        r = Signal(signed(self.width), name=f"{self.prefix}_{name}")
+        self.m.d.sync += r.eq(v)
+        return r
+
+    def at(self, v: Any, want: int) -> Any:
+        """``v`` delayed to stage ``want`` (a constant is the same at every stage)."""
+        have = self.of(v)
+        if have is None or have == want:
+            return v
+        assert have < want, "a value read before it exists"
+        key = (id(v), want)
+        if key not in self.delayed:
+            self.count += 1
+            self.delayed[key] = self.put(self.register(self.at(v, want - 1), f"d{self.count}"), want)
+        return self.delayed[key]
+
+
+def _node(st: _Stages, op: str, ins: list, fmt: FixedFormat, ops: _AmaranthOps) -> tuple[Any, int]:
+    """One add/sub/neg/mul node at the latest stage of its operands (the soft model's rule)."""
+    s = st.level(ins)
+    ins = [st.at(x, s) for x in ins]
+    return eval_expr((op, *(("var", i) for i in range(len(ins)))), ins, fmt, ops), s
+
+
+def _finish(m: Module, st: _Stages, table: FETable, fmt: FixedFormat, ops: _AmaranthOps, v: Any, s: int,
+            stages: int, valid: Value | None) -> Signal:
+    """Register the value when ``stages`` passes the multipliers, apply the output function,
+    pad to ``stages`` clocks; ``valid`` (the FE code names a function) else 0."""
+    if stages > multiplier_slots(table):
+        v, s = st.put(st.register(v, "vq"), s + 1), s + 1
+    assert s <= stages, f"stage {s} past {stages}"
+    f = output_function(table.output, v, fmt, ops)
+    y = Signal(signed(fmt.width), name=f"{st.prefix}_f")
+    m.d.comb += y.eq(f if valid is None else Mux(valid, f, 0))
+    st.put(y, s)
+    return st.at(y, stages)
+
+
+def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, sel: Value, ops: _AmaranthOps,
+                     bind: MultiplierBinding, stages: int, name: str) -> Signal:
+    """:func:`fixed_fe` with a balanced pipeline of ``stages`` clocks (see above)."""
+    st = _Stages(m, fmt.width, name)
+    for a in args:
+        st.put(a, 0)
+    nodes: dict = {}
+
+    def value(sk):
+        if sk in nodes:
+            return nodes[sk]
+        if sk[0] in ("var", "const"):
+            v = st.put(eval_expr(sk, args, fmt, ops), None if sk[0] == "const" else 0)
+        elif sk[0] == "slot":
+            raise AssertionError(f"slot {sk[1]} read before it was built")
+        else:
+            v, s = _node(st, sk[0], [value(a) for a in sk[1:]], fmt, ops)
+            st.put(v, s)
+        nodes[sk] = v
+        return v
+
+    for j, ports in enumerate(bind.operands):
+        cands = [[(value(k), codes) for k, codes in groups] for groups in ports]
+        s = st.level([v for port in cands for v, _ in port])
+        port_sigs = []
+        for p, groups in zip("ab", cands):
+            sig = Signal(signed(fmt.width), name=f"{name}_mul{j}{p}")
+            _select(m, sel, sig, [(st.at(v, s), codes) for v, codes in groups])
+            port_sigs.append(st.put(sig, s))
+        prod = eval_expr(("mul", ("var", 0), ("var", 1)), port_sigs, fmt, ops)
+        if j < stages:
+            prod, s = st.register(prod, f"mul{j}q"), s + 1
+        nodes[("slot", j)] = st.put(prod, s)
+    groups: dict = {}
+    for f, sk in enumerate(bind.results):
+        groups.setdefault(sk, []).append(f)
+    results = [(value(sk), codes) for sk, codes in groups.items()]
+    s = st.level([r for r, _ in results])
+    v = Signal(signed(fmt.width), name=f"{name}_v")
+    with m.Switch(sel):
+        for r, codes in results:
+            with m.Case(*codes):
+                m.d.comb += v.eq(st.at(r, s))
+        if table.size < (1 << len(sel)):
+            with m.Default():
+                m.d.comb += v.eq(0)
+    st.put(v, s)
+    valid = (sel < table.size) if table.size < (1 << len(sel)) else None
+    y = _finish(m, st, table, fmt, ops, v, s, stages, valid)
+    out = Signal(signed(fmt.width), name=f"{name}_y")
+    m.d.comb += out.eq(y)
+    return out
+
+
+def _fixed_fe_const_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, fn_index: int,
+                           ops: _AmaranthOps, stages: int, name: str) -> Signal:
+    """:func:`fixed_fe_const` with the same pipeline: the function's products take the slots
+    the reconfigurable FE binds them to, registered when their slot is below ``stages``."""
+    expr = table.exprs[fn_index]
+    slot = {k: j for j, k in enumerate(products(expr))}
+    st = _Stages(m, fmt.width, name)
+    memo: dict = {}
+
+    def go(e):
+        k = expr_key(e)
+        if k in memo:
+            return memo[k]
+        if e[0] in ("var", "const"):
+            v = st.put(eval_expr(e, args, fmt, ops), None if e[0] == "const" else 0)
+        else:
+            v, s = _node(st, e[0], [go(a) for a in e[1:]], fmt, ops)
+            if e[0] == "mul" and slot[k] < stages:
+                v, s = st.register(v, f"mul{slot[k]}q"), s + 1
+            st.put(v, s)
+        memo[k] = v
+        return v
+
+    v = go(expr)
+    return _finish(m, st, table, fmt, ops, v, st.level([v]), stages, None)
 
 
 def shared_multipliers(table: FETable) -> int:

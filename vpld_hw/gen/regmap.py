@@ -153,6 +153,7 @@ class RegMap:
             "signal_bits": hw.word_bits,
             "qformat": hw.qformat,
             "pipeline": hw.pipeline,
+            "fe_stages": hw.fe_stages,
             "latency": hw.latency(a.n_layers),
             "windows": {
                 "in": {"base": self.in_base, "words": self.in_words},
