@@ -19,10 +19,11 @@
 // stdout: one JSON line {"seconds": <the streaming loop, wall>, "cpu_seconds": <its CPU time>,
 //         "cycles": <clocks>}.
 //
-// Pipelined cores (one register per layer, VPLD_LAYERS clocks of latency)
+// Pipelined cores (one register per layer plus [hardware] fe_stages inside each FE:
+// VPLD_LAT + 1 clocks of latency)
 // take one vector per clock. The CBS is a live input of every layer, so a
 // configuration may only change once the last vector of the previous one has
-// left the last layer: the harness holds the CBS for VPLD_LAYERS - 1 extra
+// left the last layer: the harness holds the CBS for VPLD_LAT extra
 // clocks (a pipeline flush) at each change. With a few dozen vectors per
 // configuration that costs a few per cent, and it is what the hardware would
 // have to do too; carrying the CBS down the pipeline would need a CBS register
@@ -38,7 +39,7 @@
 #include <vector>
 
 #include "verilated.h"
-#include "bulk_top.h"  // Top, VPLD_PIPELINED, VPLD_TRACE, VPLD_LAYERS, *_BITS, LAYER_PROBE_START
+#include "bulk_top.h"  // Top, VPLD_PIPELINED, VPLD_TRACE, VPLD_LAYERS, VPLD_LAT, *_BITS, PROBE_SEG_*
 #if VPLD_TRACE == 1
 #include "verilated_fst_c.h"
 typedef VerilatedFstC Tracer;
@@ -143,8 +144,9 @@ int main(int argc, char** argv) {
 #if VPLD_PIPELINED
         // cycle t: vector base+t enters layer 1; layer l (0-based) works on
         // the vector that entered l clocks ago; y after the clock edge is the
-        // vector that entered VPLD_LAYERS - 1 clocks ago.
-        const uint64_t lat = VPLD_LAYERS - 1;
+        // vector that entered VPLD_LAT clocks ago (with fe_stages, layer l reads
+        // the vector that entered l * (1 + fe_stages) clocks ago).
+        const uint64_t lat = VPLD_LAT;  // latency - 1: layers x (1 + fe_stages) - 1
         for (uint64_t t = 0; t < n + lat; ++t) {
             if (t < n) put(top->x, &x[(base + t) * X_WORDS]);
             top->clk = 0;
@@ -152,12 +154,13 @@ int main(int argc, char** argv) {
             DUMP();
             if (n_probe) {
                 bool got = false;
-                for (unsigned l = 0; l < VPLD_LAYERS; ++l) {
-                    if (t < l || t - l >= n) continue;
-                    int32_t s = slot[base + t - l];
+                for (unsigned g = 0; g < PROBE_SEGS; ++g) {
+                    const uint64_t d = PROBE_SEG_AT[g];
+                    if (t < d || t - d >= n) continue;
+                    int32_t s = slot[base + t - d];
                     if (s < 0) continue;
                     if (!got) { get(top->probe, pbuf); got = true; }
-                    copy_bits(pbuf, &probes[(size_t)s * PROBE_WORDS], LAYER_PROBE_START[l], LAYER_PROBE_START[l + 1]);
+                    copy_bits(pbuf, &probes[(size_t)s * PROBE_WORDS], PROBE_SEG_LO[g], PROBE_SEG_HI[g]);
                 }
             }
             top->clk = 1;

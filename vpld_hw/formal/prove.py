@@ -891,6 +891,14 @@ def prove(
             raise VpldError(field="--fe-code", value=c, expected=f"an FE code 0..{(1 << arch.fe_bits) - 1}")
     if not (core or buses or freeze is not None):
         raise VpldError("nothing to prove", field="targets", expected="the core, a --bus or --freeze")
+    if arch.hardware.fe_stages and (core or freeze is not None):
+        raise VpldError(
+            "the reference netlist has no FE pipeline yet: a core (or frozen export) with [hardware] fe_stages "
+            "is sampled by `vpld-hw cosim check`, not proven",
+            field="hardware.fe_stages",
+            value=arch.hardware.fe_stages,
+            expected="0 for the core and --freeze targets (the bus tops: --no-core --bus ...)",
+        )
     t0 = time.perf_counter()
     pr = _Prover(arch, fault=fault, timeout=timeout, fab_timeout=fab_timeout, cache=cache, progress=progress,
                  codes=codes)

@@ -1,0 +1,198 @@
+"""``[hardware] fe_stages``: the pipelined fixed-point FE (issue 20, first slice).
+
+A balanced pipeline of exactly N clocks inside every fixed-point FE (vpld_hw.gen.fe_fixed):
+the values stay those of the bit-exact soft model ``vpld_hw.fixed.FixedVPLD``, only when they
+appear changes, and LATENCY (register, regmap.json, C header, driver) follows.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from vpld_hw.arch import Architecture, resolve
+from vpld_hw.cbs import CBS
+from vpld_hw.errors import VpldError
+from vpld_hw.fe import get_table, multiplier_slots
+from vpld_hw.fixed import FixedVPLD
+
+
+def _arch(stages: int, table: str = "arith21-clamp2", layers=(3, 2)) -> Architecture:
+    return Architecture.build("tiny-f", 4, list(layers), table, hardware={"qformat": "Q4.11", "fe_stages": stages})
+
+
+def test_option_latency_and_hashes():
+    slots = multiplier_slots(get_table("arith21-clamp2"))
+    assert slots == 3  # arith21's most multiply-hungry function has three distinct products
+    base = _arch(0)
+    for n in range(slots + 2):
+        a = _arch(n)
+        assert a.hardware.fe_stages == n
+        assert a.hardware.latency(a.n_layers) == a.n_layers * (1 + n)
+        assert a.summary()["hardware"]["latency"] == a.n_layers * (1 + n)
+        assert a.hash == base.hash  # the VPLD's function (and its CBS files) are unchanged
+        assert (a.hw_hash == base.hw_hash) == (n == 0)  # the EHW's identity is not
+    # absent when 0: every existing design keeps its hw_hash (and ARCH_HASH register)
+    shipped = resolve("nav2wd-oa-f")
+    assert "fe_stages" not in shipped.hardware.canonical() and shipped.hardware.fe_stages == 0
+
+
+@pytest.mark.parametrize("hw, match", [
+    ({"qformat": "Q4.11", "fe_stages": 5}, r"hardware\.fe_stages = 5: expected an integer 0\.\.4"),
+    ({"qformat": "Q4.11", "fe_stages": -1}, r"hardware\.fe_stages = -1"),
+    ({"qformat": "Q4.11", "fe_stages": "2"}, r"hardware\.fe_stages = '?2'?"),
+    ({"qformat": "Q4.11", "fe_stages": True}, r"hardware\.fe_stages = True"),
+    ({"qformat": "Q4.11", "fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
+])
+def test_option_bad_values(hw, match):
+    with pytest.raises(VpldError, match=match):
+        Architecture.build("tiny-f", 4, [3, 2], "arith21-clamp2", hardware=hw)
+
+
+def test_option_refused_for_digital():
+    with pytest.raises(VpldError, match=r"hardware\.fe_stages = 1: .*expected no fe_stages"):
+        Architecture.build("tiny-d", 4, [2, 2], "logic32", hardware={"fe_stages": 1})
+
+
+def _stream(dut, arch: Architecture, cfgs, x, read_at: int, frozen: bool = False):
+    """One vector per clock (the pipeline full), each configuration's outputs read ``read_at``
+    clocks after its vector went in; the CBS is held while a configuration's vectors drain."""
+    from amaranth.sim import Simulator
+
+    w = arch.hardware.word_bits
+    mask = (1 << w) - 1
+
+    def pack(v):
+        return sum((int(a) & mask) << (w * i) for i, a in enumerate(v))
+
+    def unpack(v):
+        vals = [(v >> (w * i)) & mask for i in range(arch.outputs)]
+        return [c - (1 << w) if c >> (w - 1) else c for c in vals]
+
+    got = []
+    n = len(x)
+
+    async def bench(ctx):
+        for c in cfgs:
+            if not frozen:
+                ctx.set(dut.cbs, c.pack())
+            outs = []
+            for t in range(n + read_at):
+                if t < n:
+                    ctx.set(dut.x, pack(x[t]))
+                await ctx.tick()
+                if read_at - 1 <= t < n + read_at - 1:
+                    outs.append(unpack(ctx.get(dut.y)))
+            got.append(outs)
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return np.array(got)
+
+
+def _inputs(arch: Architecture, rng, n: int) -> np.ndarray:
+    w = arch.hardware.word_bits
+    x = rng.integers(-(1 << (w - 1)), 1 << (w - 1), size=(n, arch.inputs))
+    x[0], x[1] = (1 << (w - 1)) - 1, -(1 << (w - 1))  # the saturation corners
+    x[2:5] //= 1 << 10  # small values: products that do not saturate
+    return x
+
+
+@pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3),
+                                           ("arith21-sigmoid", 4), ("arith21-relu", 2)])
+def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
+    """Bit-identical to FixedVPLD, one vector per clock, read LATENCY clocks after it went in; one
+    clock earlier the outputs belong to the previous vector: the pipeline is as deep as reported."""
+    from vpld_hw.gen.core import Core
+
+    arch = _arch(stages, table)
+    lat = arch.hardware.latency(arch.n_layers)
+    rng = np.random.default_rng(stages)
+    cfgs = [CBS.random(arch, rng) for _ in range(10)]
+    x = _inputs(arch, rng, 10)
+    want = FixedVPLD(arch).evaluate(np.stack([c.flat for c in cfgs]), x)
+    got = _stream(Core(arch), arch, cfgs, x, lat)
+    assert got.shape == want.shape and (got == want).all()
+    early = _stream(Core(arch), arch, cfgs, x, lat - 1)
+    assert (early != want).any(axis=2).mean() > 0.5
+
+
+def test_frozen_core_has_the_same_pipeline():
+    from vpld_hw.gen.top import FrozenEHW
+
+    arch = _arch(2, "arith21-sigmoid")
+    lat = arch.hardware.latency(arch.n_layers)
+    rng = np.random.default_rng(5)
+    x = _inputs(arch, rng, 12)
+    for _ in range(3):
+        cfg = CBS.random(arch, rng)
+        want = FixedVPLD(arch).evaluate(cfg.flat[None], x)
+        assert (_stream(FrozenEHW(arch, cfg.flat.tolist()), arch, [cfg], x, lat, frozen=True) == want).all()
+
+
+def test_generated_files_report_the_latency(tmp_path):
+    from vpld_hw.gen.emit import generate
+
+    arch = _arch(2)
+    lat = arch.hardware.latency(arch.n_layers)
+    assert lat == 6
+    generate(arch, tmp_path / "g", bus="axi")
+    rm = json.loads((tmp_path / "g" / "regmap.json").read_text())
+    assert rm["latency"] == lat and rm["fe_stages"] == 2 and rm["hw_hash"] == arch.hw_hash
+    reg = next(r for r in rm["registers"] if r["name"] == "LATENCY")
+    assert reg["reset"] == lat
+    header = next((tmp_path / "g").glob("*_regmap.h")).read_text()
+    assert f"_ID_LATENCY 0x{lat:08X}u" in header
+
+
+def test_shipped_verilog_unchanged_without_the_option():
+    """The generator changes nothing for a design without fe_stages: the Verilog the shipped
+    P&R table was measured on is still what it generates."""
+    from vpld_hw.gen import fit, pnr
+
+    for name, bus in (("nav2wd-oa-f", "axi"), ("melanoma-f-16-3", "pio")):
+        d = pnr.design(resolve(name), bus)
+        row = fit.shipped(d)
+        assert row is not None and row["verilog_sha256"] == d.sha256, (name, bus)
+
+
+def test_cosim_check_through_the_bus_and_the_latency_register():
+    """`cosim check`: zero mismatches against the soft-fixed model, full directed coverage, through
+    the AXI and PIO tops (the driver waits the regmap's LATENCY); the hardware's LATENCY register
+    reads the pipeline depth."""
+    from vpld_hw.cosim.check import check
+    from vpld_hw.cosim.ehw import EhwSimEvaluator
+
+    arch = _arch(2)
+    lat = arch.hardware.latency(arch.n_layers)
+    with EhwSimEvaluator(arch, bus="axi", model="all") as ev:
+        assert ev.identity["LATENCY"] == lat == 6
+    for bus in ("axi", "pio"):
+        rep = check(arch, bus=bus, vectors=2000, seed=11, per_config=4, model="all")
+        assert rep["mismatches"] == 0, (bus, rep.get("first_mismatch"))
+        assert rep["coverage"]["fe_functions"]["fraction"] == 1.0
+        assert rep["coverage"]["mux_values"]["fraction"] == 1.0
+
+
+def test_mutation_is_caught_in_a_pipelined_fe():
+    """The checker still catches an injected fault and its diagnosis (the streamed probes, taken
+    at each layer's and each FE's own pipeline stage) names the place."""
+    from vpld_hw.cosim.check import check
+    from vpld_hw.gen.faults import Fault
+
+    rep = check(_arch(2), bus="axi", vectors=600, seed=2, per_config=4, model="all",
+                fault=Fault("fe-swap", layer=0, fab=1, a=0, b=3))
+    assert rep["mismatches"] > 0
+    d = rep["first_mismatch"]["diagnosis"]
+    assert (d["layer"], d["fab"], d["field"]) == (1, 1, "fe"), d["message"]
+
+
+def test_prove_refuses_the_pipelined_core():
+    from vpld_hw.formal.prove import prove
+
+    with pytest.raises(VpldError, match=r"hardware\.fe_stages = 2.*sampled"):
+        prove(_arch(2))
