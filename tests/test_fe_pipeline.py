@@ -196,3 +196,44 @@ def test_prove_refuses_the_pipelined_core():
 
     with pytest.raises(VpldError, match=r"hardware\.fe_stages = 2.*sampled"):
         prove(_arch(2))
+
+
+@pytest.mark.parametrize("variant", ["axi", "frozen"])
+def test_pipelined_design_lints_clean(variant, tmp_path):
+    import subprocess
+
+    from vpld_hw.gen.emit import LINT_WAIVERS, verilog
+    from vpld_hw.toolchain import verilator_env
+
+    arch = _arch(4, "arith21-sigmoid")
+    if variant == "frozen":
+        module, text = verilog(arch, frozen=CBS.random(arch, np.random.default_rng(0)))
+    else:
+        module, text = verilog(arch, variant)
+    path = tmp_path / f"{module}.v"
+    path.write_text(text)
+    r = subprocess.run(["verilator", "--lint-only", "-Wall", str(LINT_WAIVERS), str(path), "--top-module", module],
+                       capture_output=True, text=True, env=verilator_env())
+    assert r.returncode == 0 and "%" not in r.stderr, r.stderr
+
+
+def test_bulk_harness_streams_the_pipelined_core_with_its_probes():
+    """The streaming Verilator harness (one vector per clock, a flush at each configuration change)
+    on the FE-pipelined core: outputs equal FixedVPLD's, and every probe (each layer's multiplexer
+    outputs and FE outputs, taken at their own stage) equals the soft model's signals."""
+    from vpld_hw.cosim import bulk
+
+    arch = _arch(3)
+    rng = np.random.default_rng(7)
+    cfg = bulk.random_configs(arch, 5, rng)
+    x = bulk.random_inputs(arch, 40, rng)
+    counts = [12, 0, 1, 20, 7]
+    r = bulk.run_bulk(arch, cfg, x, vectors_per_config=counts, probe=range(40))
+    base = 0
+    for c, n in enumerate(counts):
+        sig = bulk.soft_signals(arch, cfg[c], x[base : base + n])
+        assert np.array_equal(r.probes[base : base + n], sig)
+        assert np.array_equal(r.y[base : base + n], sig[:, arch.layer_start[-2]:, arch.muxes])
+        base += n
+    r2 = bulk.bulk_check(arch, 20_000, seed=5, vectors_per_config=50)
+    assert r2["mismatches"] == 0 and r2["counterexample"] is None, r2["counterexample"]
