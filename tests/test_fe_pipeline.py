@@ -44,11 +44,14 @@ def test_option_latency_and_hashes():
     ({"qformat": "Q4.11", "fe_stages": -1}, r"hardware\.fe_stages = -1"),
     ({"qformat": "Q4.11", "fe_stages": "2"}, r"hardware\.fe_stages = '?2'?"),
     ({"qformat": "Q4.11", "fe_stages": True}, r"hardware\.fe_stages = True"),
+    ({"qformat": "Q4.11", "fe_stages": 6, "table": "arith21-sigmoid"}, r"hardware\.fe_stages = 6: expected an integer 0\.\.5"),
     ({"qformat": "Q4.11", "fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
 ])
 def test_option_bad_values(hw, match):
+    hw = dict(hw)
+    table = hw.pop("table", "arith21-clamp2")
     with pytest.raises(VpldError, match=match):
-        Architecture.build("tiny-f", 4, [3, 2], "arith21-clamp2", hardware=hw)
+        Architecture.build("tiny-f", 4, [3, 2], table, hardware=hw)
 
 
 def test_option_refused_for_digital():
@@ -102,8 +105,8 @@ def _inputs(arch: Architecture, rng, n: int) -> np.ndarray:
     return x
 
 
-@pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3),
-                                           ("arith21-sigmoid", 4), ("arith21-relu", 2)])
+@pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3), ("arith21-clamp2", 4),
+                                           ("arith21-sigmoid", 5), ("arith21-relu", 2)])
 def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     """Bit-identical to FixedVPLD, one vector per clock, read LATENCY clocks after it went in; one
     clock earlier the outputs belong to the previous vector: the pipeline is as deep as reported."""
@@ -121,10 +124,11 @@ def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     assert (early != want).any(axis=2).mean() > 0.5
 
 
-def test_frozen_core_has_the_same_pipeline():
+@pytest.mark.parametrize("stages", [2, 5])
+def test_frozen_core_has_the_same_pipeline(stages):
     from vpld_hw.gen.top import FrozenEHW
 
-    arch = _arch(2, "arith21-sigmoid")
+    arch = _arch(stages, "arith21-sigmoid")
     lat = arch.hardware.latency(arch.n_layers)
     rng = np.random.default_rng(5)
     x = _inputs(arch, rng, 12)
@@ -205,7 +209,7 @@ def test_pipelined_design_lints_clean(variant, tmp_path):
     from vpld_hw.gen.emit import LINT_WAIVERS, verilog
     from vpld_hw.toolchain import verilator_env
 
-    arch = _arch(4, "arith21-sigmoid")
+    arch = _arch(5, "arith21-sigmoid")
     if variant == "frozen":
         module, text = verilog(arch, frozen=CBS.random(arch, np.random.default_rng(0)))
     else:

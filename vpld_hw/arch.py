@@ -162,14 +162,16 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None)
             expected="'Qm.n' with m >= 1 integer and n >= 1 fraction bits, 1 + m + n <= 32 (e.g. 'Q4.11')",
         )
     slots = multiplier_slots(table)
+    inner = 1 if table.output == "sigmoid" else 0  # a stage inside the output function (vpld_hw.fixed.Ops.stage)
     stages = data.get("fe_stages", 0)
-    if not _is_int(stages) or not 0 <= stages <= slots + 1:
+    if not _is_int(stages) or not 0 <= stages <= slots + 1 + inner:
         raise VpldError(
             source=source,
             field="hardware.fe_stages",
             value=stages,
-            expected=f"an integer 0..{slots + 1} (FE table {table.name!r} has {slots} shared multipliers; "
-            f"{slots + 1} also registers the value before the output function)",
+            expected=f"an integer 0..{slots + 1 + inner} (FE table {table.name!r} has {slots} shared multipliers; "
+            f"{slots + 1} also registers the value before the output function"
+            + (f", {slots + 2} also the sigmoid's ROM outputs)" if inner else ")"),
         )
     if stages and pipeline != "layer":
         raise VpldError(

@@ -211,6 +211,11 @@ class Ops:
         """A variable's value as the rules compute with it."""
         return value
 
+    def stage(self, *values: Any) -> tuple:
+        """A pipeline boundary inside an output function: the values unchanged (the hardware may
+        register them, ``[hardware] fe_stages``; only when they appear changes)."""
+        return values
+
 
 class _NumpyOps(Ops):
     def where(self, cond, a, b):
@@ -295,8 +300,12 @@ def _sigmoid(x: Any, fmt: FixedFormat, ops: Ops) -> Any:
     i = u >> d
     y = ops.lookup(table, i)
     if d:
+        dy, frac = ops.lookup(diff, i), u & ((1 << d) - 1)
+        y, dy, frac, x = ops.stage(y, dy, frac, x)  # between the ROMs and the interpolation
         # rounded (+ half before the shift): a constant into a ~(n+5)-bit adder, 0.5 LSB less error
-        y = y + ((ops.lookup(diff, i) * (u & ((1 << d) - 1)) + (1 << (d - 1))) >> d)
+        y = y + ((dy * frac + (1 << (d - 1))) >> d)
+    else:
+        y, x = ops.stage(y, x)
     return ops.clip(ops.where(x < 0, fmt.one - y, y), fmt.min, fmt.max)
 
 

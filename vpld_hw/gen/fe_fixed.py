@@ -89,6 +89,19 @@ class _AmaranthOps(Ops):
     def const(self, code):
         return Const(code, signed(self.fmt.width))
 
+    inner_stage = False  # set by the FE pipeline: register at Ops.stage (inside the output function)
+
+    def stage(self, *values):
+        if not self.inner_stage:
+            return values
+        out = []
+        for v in values:
+            v = Value.cast(v)
+            r = self._signal(v.shape(), "stage")
+            self.m.d.sync += r.eq(v)
+            out.append(r)
+        return tuple(out)
+
 
 def _operands(table: FETable, fmt: FixedFormat, operands: Sequence[Any], name: str) -> list[Value]:
     if len(operands) != table.arity:
@@ -316,7 +329,9 @@ def fixed_fe_const(m: Module, table: FETable, hw: Hardware, fn_index: int, *oper
 # clocks inside the FE. The saturated output of shared multiplier j is registered when
 # j < N (slots are numbered in each function's post-order, so along any dependency
 # chain slot numbers rise and a chain crosses at most N of these registers); with
-# N = slots + 1 the function's value before the output function is registered too.
+# N = slots + 1 the function's value before the output function is registered too, and with
+# N = slots + 2 (sigmoid tables only) also the sigmoid's ROM outputs, its interpolation
+# fraction and its operand, before the interpolation (vpld_hw.fixed.Ops.stage).
 # Every value has a *stage* (registers behind it, constants none); an operation reads
 # its operands delayed to the latest of their stages (shift registers, shared per value
 # and stage), and the output is padded to stage N. So every path from the operands to
@@ -376,10 +391,15 @@ def _finish(m: Module, st: _Stages, table: FETable, fmt: FixedFormat, ops: _Amar
             stages: int, valid: Value | None) -> Signal:
     """Register the value when ``stages`` passes the multipliers, apply the output function,
     pad to ``stages`` clocks; ``valid`` (the FE code names a function) else 0."""
-    if stages > multiplier_slots(table):
+    slots = multiplier_slots(table)
+    if stages > slots:
         v, s = st.put(st.register(v, "vq"), s + 1), s + 1
-    assert s <= stages, f"stage {s} past {stages}"
+    ops.inner_stage = stages > slots + 1  # the sigmoid's ROM outputs, registered before the interpolation
     f = output_function(table.output, v, fmt, ops)
+    ops.inner_stage = False
+    if stages > slots + 1:
+        s += 1
+    assert s <= stages, f"stage {s} past {stages}"
     y = Signal(signed(fmt.width), name=f"{st.prefix}_f")
     m.d.comb += y.eq(f if valid is None else Mux(valid, f, 0))
     st.put(y, s)
