@@ -15,7 +15,7 @@ import pytest
 from vpld_hw.arch import Architecture, resolve
 from vpld_hw.cbs import CBS
 from vpld_hw.errors import VpldError
-from vpld_hw.fe import get_table, multiplier_slots
+from vpld_hw.fe import fe_stages_max, get_table, multiplier_slots
 from vpld_hw.fixed import FixedVPLD
 
 
@@ -26,8 +26,10 @@ def _arch(stages: int, table: str = "arith21-clamp2", layers=(3, 2)) -> Architec
 def test_option_latency_and_hashes():
     slots = multiplier_slots(get_table("arith21-clamp2"))
     assert slots == 3  # arith21's most multiply-hungry function has three distinct products
+    assert fe_stages_max(get_table("arith21-clamp2")) == slots + 2  # + value, + operands
+    assert fe_stages_max(get_table("arith21-sigmoid")) == slots + 3  # + inside the sigmoid
     base = _arch(0)
-    for n in range(slots + 2):
+    for n in range(slots + 3):
         a = _arch(n)
         assert a.hardware.fe_stages == n
         assert a.hardware.latency(a.n_layers) == a.n_layers * (1 + n)
@@ -40,11 +42,11 @@ def test_option_latency_and_hashes():
 
 
 @pytest.mark.parametrize("hw, match", [
-    ({"qformat": "Q4.11", "fe_stages": 5}, r"hardware\.fe_stages = 5: expected an integer 0\.\.4"),
+    ({"qformat": "Q4.11", "fe_stages": 6}, r"hardware\.fe_stages = 6: expected an integer 0\.\.5"),
     ({"qformat": "Q4.11", "fe_stages": -1}, r"hardware\.fe_stages = -1"),
     ({"qformat": "Q4.11", "fe_stages": "2"}, r"hardware\.fe_stages = '?2'?"),
     ({"qformat": "Q4.11", "fe_stages": True}, r"hardware\.fe_stages = True"),
-    ({"qformat": "Q4.11", "fe_stages": 6, "table": "arith21-sigmoid"}, r"hardware\.fe_stages = 6: expected an integer 0\.\.5"),
+    ({"qformat": "Q4.11", "fe_stages": 7, "table": "arith21-sigmoid"}, r"hardware\.fe_stages = 7: expected an integer 0\.\.6"),
     ({"qformat": "Q4.11", "fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
 ])
 def test_option_bad_values(hw, match):
@@ -105,8 +107,8 @@ def _inputs(arch: Architecture, rng, n: int) -> np.ndarray:
     return x
 
 
-@pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3), ("arith21-clamp2", 4),
-                                           ("arith21-sigmoid", 5), ("arith21-relu", 2)])
+@pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3), ("arith21-clamp2", 5),
+                                           ("arith21-sigmoid", 5), ("arith21-sigmoid", 6), ("arith21-relu", 2)])
 def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     """Bit-identical to FixedVPLD, one vector per clock, read LATENCY clocks after it went in; one
     clock earlier the outputs belong to the previous vector: the pipeline is as deep as reported."""
@@ -124,7 +126,7 @@ def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     assert (early != want).any(axis=2).mean() > 0.5
 
 
-@pytest.mark.parametrize("stages", [2, 5])
+@pytest.mark.parametrize("stages", [2, 5, 6])
 def test_frozen_core_has_the_same_pipeline(stages):
     from vpld_hw.gen.top import FrozenEHW
 
@@ -209,7 +211,7 @@ def test_pipelined_design_lints_clean(variant, tmp_path):
     from vpld_hw.gen.emit import LINT_WAIVERS, verilog
     from vpld_hw.toolchain import verilator_env
 
-    arch = _arch(5, "arith21-sigmoid")
+    arch = _arch(6, "arith21-sigmoid")
     if variant == "frozen":
         module, text = verilog(arch, frozen=CBS.random(arch, np.random.default_rng(0)))
     else:

@@ -33,7 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import VpldError, unknown_key
-from .fe import FETable, get_table, multiplier_slots, table_from_spec
+from .fe import FETable, fe_stages_max, get_table, multiplier_slots, table_from_spec
 
 __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 
@@ -161,17 +161,17 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None)
             value=q,
             expected="'Qm.n' with m >= 1 integer and n >= 1 fraction bits, 1 + m + n <= 32 (e.g. 'Q4.11')",
         )
-    slots = multiplier_slots(table)
-    inner = 1 if table.output == "sigmoid" else 0  # a stage inside the output function (vpld_hw.fixed.Ops.stage)
+    slots, top = multiplier_slots(table), fe_stages_max(table)
     stages = data.get("fe_stages", 0)
-    if not _is_int(stages) or not 0 <= stages <= slots + 1 + inner:
+    if not _is_int(stages) or not 0 <= stages <= top:
         raise VpldError(
             source=source,
             field="hardware.fe_stages",
             value=stages,
-            expected=f"an integer 0..{slots + 1 + inner} (FE table {table.name!r} has {slots} shared multipliers; "
+            expected=f"an integer 0..{top} (FE table {table.name!r} has {slots} shared multipliers; "
             f"{slots + 1} also registers the value before the output function"
-            + (f", {slots + 2} also the sigmoid's ROM outputs)" if inner else ")"),
+            + (f", {slots + 2} also the sigmoid's ROM outputs" if top > slots + 2 else "")
+            + f", {top} also the FE's operands)",
         )
     if stages and pipeline != "layer":
         raise VpldError(

@@ -30,6 +30,7 @@ __all__ = [
     "VARIABLES",
     "builtin_tables",
     "expr_key",
+    "fe_stages_max",
     "get_table",
     "multiplier_slots",
     "parse",
@@ -195,6 +196,13 @@ def products(expr: Expr) -> list:
 
     go(expr)
     return out
+
+
+def fe_stages_max(table: "FETable") -> int:
+    """The deepest ``[hardware] fe_stages`` of a fixed-point FE of ``table``: one stage per shared
+    multiplier, one for the value before the output function, one inside a sigmoid output
+    function, and last one for the FE's operands (the FAB's multiplexer outputs)."""
+    return multiplier_slots(table) + 1 + (1 if table.output == "sigmoid" else 0) + 1
 
 
 def multiplier_slots(table: "FETable") -> int:

@@ -34,7 +34,7 @@ from amaranth.hdl import Const, Module, Mux, Signal, Value, signed, unsigned
 
 from ..arch import Hardware
 from ..errors import VpldError
-from ..fe import FETable, multiplier_slots, products
+from ..fe import FETable, fe_stages_max, multiplier_slots, products
 from ..fixed import FixedFormat, Ops, check_table, eval_expr, expr_key, output_function
 
 __all__ = ["MultiplierBinding", "fixed_fe", "fixed_fe_const", "multiplier_binding", "shared_multipliers"]
@@ -331,7 +331,9 @@ def fixed_fe_const(m: Module, table: FETable, hw: Hardware, fn_index: int, *oper
 # chain slot numbers rise and a chain crosses at most N of these registers); with
 # N = slots + 1 the function's value before the output function is registered too, and with
 # N = slots + 2 (sigmoid tables only) also the sigmoid's ROM outputs, its interpolation
-# fraction and its operand, before the interpolation (vpld_hw.fixed.Ops.stage).
+# fraction and its operand, before the interpolation (vpld_hw.fixed.Ops.stage); at the
+# deepest setting (vpld_hw.fe.fe_stages_max) also the FE's operands, the FAB's multiplexer
+# outputs.
 # Every value has a *stage* (registers behind it, constants none); an operation reads
 # its operands delayed to the latest of their stages (shift registers, shared per value
 # and stage), and the output is padded to stage N. So every path from the operands to
@@ -380,6 +382,14 @@ class _Stages:
         return self.delayed[key]
 
 
+def _staged_operands(st: _Stages, table: FETable, args: list, stages: int) -> list:
+    """The FE's operands (the FAB's multiplexer outputs) at stage 0, or registered (stage 1) at
+    the deepest setting, :func:`vpld_hw.fe.fe_stages_max`."""
+    if stages < fe_stages_max(table):
+        return [st.put(a, 0) for a in args]
+    return [st.put(st.register(a, f"op{i}"), 1) for i, a in enumerate(args)]
+
+
 def _node(st: _Stages, op: str, ins: list, fmt: FixedFormat, ops: _AmaranthOps) -> tuple[Any, int]:
     """One add/sub/neg/mul node at the latest stage of its operands (the soft model's rule)."""
     s = st.level(ins)
@@ -394,11 +404,12 @@ def _finish(m: Module, st: _Stages, table: FETable, fmt: FixedFormat, ops: _Amar
     slots = multiplier_slots(table)
     if stages > slots:
         v, s = st.put(st.register(v, "vq"), s + 1), s + 1
-    ops.inner_stage = stages > slots + 1  # the sigmoid's ROM outputs, registered before the interpolation
+    # the sigmoid's ROM outputs, fraction and operand, registered before the interpolation
+    ops.inner_stage = table.output == "sigmoid" and stages > slots + 1
     f = output_function(table.output, v, fmt, ops)
-    ops.inner_stage = False
-    if stages > slots + 1:
+    if ops.inner_stage:
         s += 1
+    ops.inner_stage = False
     assert s <= stages, f"stage {s} past {stages}"
     y = Signal(signed(fmt.width), name=f"{st.prefix}_f")
     m.d.comb += y.eq(f if valid is None else Mux(valid, f, 0))
@@ -410,15 +421,16 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
                      bind: MultiplierBinding, stages: int, name: str) -> Signal:
     """:func:`fixed_fe` with a balanced pipeline of ``stages`` clocks (see above)."""
     st = _Stages(m, fmt.width, name)
-    for a in args:
-        st.put(a, 0)
+    args = _staged_operands(st, table, args, stages)
     nodes: dict = {}
 
     def value(sk):
         if sk in nodes:
             return nodes[sk]
-        if sk[0] in ("var", "const"):
-            v = st.put(eval_expr(sk, args, fmt, ops), None if sk[0] == "const" else 0)
+        if sk[0] == "var":
+            v = args[sk[1]]  # staged by _staged_operands
+        elif sk[0] == "const":
+            v = st.put(eval_expr(sk, args, fmt, ops), None)
         elif sk[0] == "slot":
             raise AssertionError(f"slot {sk[1]} read before it was built")
         else:
@@ -467,14 +479,17 @@ def _fixed_fe_const_staged(m: Module, table: FETable, fmt: FixedFormat, args: li
     expr = table.exprs[fn_index]
     slot = {k: j for j, k in enumerate(products(expr))}
     st = _Stages(m, fmt.width, name)
+    args = _staged_operands(st, table, args, stages)
     memo: dict = {}
 
     def go(e):
         k = expr_key(e)
         if k in memo:
             return memo[k]
-        if e[0] in ("var", "const"):
-            v = st.put(eval_expr(e, args, fmt, ops), None if e[0] == "const" else 0)
+        if e[0] == "var":
+            v = args[e[1]]  # staged by _staged_operands
+        elif e[0] == "const":
+            v = st.put(eval_expr(e, args, fmt, ops), None)
         else:
             v, s = _node(st, e[0], [go(a) for a in e[1:]], fmt, ops)
             if e[0] == "mul" and slot[k] < stages:
