@@ -86,7 +86,7 @@ import numpy as np
 from .arch import Architecture, Hardware
 from .cbs import check_configs
 from .errors import VpldError
-from .fe import Expr, FETable
+from .fe import Expr, FETable, expr_key
 
 __all__ = [
     "NUMPY",
@@ -211,6 +211,11 @@ class Ops:
         """A variable's value as the rules compute with it."""
         return value
 
+    def stage(self, *values: Any) -> tuple:
+        """A pipeline boundary inside an output function: the values unchanged (the hardware may
+        register them, ``[hardware] fe_stages``; only when they appear changes)."""
+        return values
+
 
 class _NumpyOps(Ops):
     def where(self, cond, a, b):
@@ -254,21 +259,6 @@ def to_fixed_scalar(x: float, fmt: FixedFormat) -> int:
     return min(max(math.floor(float(x) * fmt.one + 0.5), fmt.min), fmt.max)
 
 
-def expr_key(expr: Expr) -> tuple:
-    """A key equal for expressions the rules evaluate identically.
-
-    Saturating ``+`` and floor ``*`` are commutative (``a*b`` is ``b*a`` bit for
-    bit), so their operands are put in a canonical order; nothing is
-    reassociated (saturation is not associative).
-    """
-    if expr[0] in ("var", "const"):
-        return expr
-    keys = [expr_key(e) for e in expr[1:]]
-    if expr[0] in ("add", "mul"):
-        keys.sort(key=repr)
-    return (expr[0], *keys)
-
-
 def eval_expr(
     expr: Expr,
     operands: Sequence[Any] | Callable[[int], Any],
@@ -310,8 +300,12 @@ def _sigmoid(x: Any, fmt: FixedFormat, ops: Ops) -> Any:
     i = u >> d
     y = ops.lookup(table, i)
     if d:
+        dy, frac = ops.lookup(diff, i), u & ((1 << d) - 1)
+        y, dy, frac, x = ops.stage(y, dy, frac, x)  # between the ROMs and the interpolation
         # rounded (+ half before the shift): a constant into a ~(n+5)-bit adder, 0.5 LSB less error
-        y = y + ((ops.lookup(diff, i) * (u & ((1 << d) - 1)) + (1 << (d - 1))) >> d)
+        y = y + ((dy * frac + (1 << (d - 1))) >> d)
+    else:
+        y, x = ops.stage(y, x)
     return ops.clip(ops.where(x < 0, fmt.one - y, y), fmt.min, fmt.max)
 
 
