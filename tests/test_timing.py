@@ -23,7 +23,7 @@ from vpld_hw.errors import VpldError
 from vpld_hw.timing import DEPLOYMENTS, Implementation, load_platforms, model_run
 from vpld_hw.tasks.hexapod.thesis import TIMING as THESIS
 from vpld_hw.timing.calibrate import calibrate, synth_counts
-from vpld_hw.timing.workload import bus_profile
+from vpld_hw.timing.workload import PROFILE_BUSES, bus_profile
 
 CFG = load_config()
 HAVE_CXX = shutil.which("g++") is not None and shutil.which("make") is not None
@@ -88,7 +88,7 @@ COUNTS = {"generations": 10, "individuals": 700, "configs": 2100, "vpld_evaluati
 def _profiles():
     x = vpld_inputs("ground", 10)
     arch = resolve_arch("5-5")
-    return {b: bus_profile(arch, b, x) for b in ("axi", "avalon", "pio")}
+    return {b: bus_profile(arch, b, x) for b in PROFILE_BUSES}
 
 
 def test_model_arithmetic_by_hand():
@@ -115,6 +115,25 @@ def test_model_arithmetic_by_hand():
     assert ser["parts_seconds"]["link"] == pytest.approx((2100 * 25 + 21000 * 4) * 10 / 115200)
     assert ser["watts"] == pytest.approx(125 + 0.5)
     assert sum(ser["parts_seconds"].values()) == pytest.approx(ser["seconds"])
+    # vpld-hw's UART bridge: the measured frame bytes, the longer direction; the bridge makes the accesses
+    u = prof["uart"]
+    uart = model_run(COUNTS, "ehw-uart", ps, IMPL, prof, cpa)
+    out_b = 2100 * u.config_bytes_out + 21000 * u.vector_bytes_out
+    in_b = 2100 * u.config_bytes_in + 21000 * u.vector_bytes_in
+    assert out_b > in_b and uart["parts_seconds"]["link"] == pytest.approx(out_b * 10 / 115200)
+    assert uart["parts_seconds"]["bus"] == pytest.approx(n_acc * 1e-6)  # the PC's driver, at this machine's speed 1
+    assert uart["parts_seconds"]["fabric"] == pytest.approx((n_acc + 21000 * 2) / 25e6)
+    assert uart["watts"] == pytest.approx(125 + 0.5)
+
+
+def test_uart_profile_counts_the_protocol_bytes():
+    """Per vector: one input word written (op header 4 + data 4) and one output word read (header 4 out,
+    data 4 back), plus each frame's share of seq, flags, CRC and END; per configuration the 6 CBS
+    words and CONTROL (and the COMMITS read back)."""
+    u = _profiles()["uart"]
+    assert (u.vector_writes, u.vector_reads, u.config_writes) == (1, 1, 7)
+    assert 12 <= u.vector_bytes_out < 14 and 4 <= u.vector_bytes_in < 5
+    assert 7 * 4 + 4 <= u.config_bytes_out < 7 * 4 + 4 * 7 + 12 and u.config_bytes_in >= 4
 
 
 @pytest.mark.parametrize("key, value", [("generations", None), ("ga_seconds", -1.0), ("individuals", 5),
@@ -132,7 +151,7 @@ def test_counts_that_do_not_match_a_run(key, value):
 def test_unknown_deployment():
     with pytest.raises(VpldError, match="deployment"):
         model_run(COUNTS, "ehw-on-the-moon", load_platforms(), IMPL, _profiles(), {})
-    assert set(DEPLOYMENTS) == {"vpld-pc", "vpld-pi", "ehw-de10", "ehw-de10-pio", "ehw-serial"}
+    assert set(DEPLOYMENTS) == {"vpld-pc", "vpld-pi", "ehw-de10", "ehw-de10-pio", "ehw-serial", "ehw-uart"}
 
 
 def test_cli_model_bad_input(tmp_path, capsys):

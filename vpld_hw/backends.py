@@ -6,9 +6,13 @@
   decoded back to floats); a digital architecture is the same as ``soft``;
 * ``ehw-sim``: the generated EHW simulated by Verilator under cocotb, driven
   through its bus (``bus="axi" | "avalon" | "pio" | "uart"``); bit-identical to
-  ``soft`` for digital architectures and to ``soft-fixed`` for float ones.
+  ``soft`` for digital architectures and to ``soft-fixed`` for float ones;
+* ``ehw-board``: the EHW on a real board through the same driver: ``bus="uart"``
+  with ``port`` (a ULX3S built by ``vpld-hw gen --platform ulx3s-85f --bus uart
+  --build``, or any board with the UART bridge), or an HPS bus on the DE10-Nano
+  through ``/dev/mem`` (:func:`vpld_hw.driver.evaluator.open_board_evaluator`).
 
-Backends that hold a process open (``ehw-sim``) must be closed, so callers use
+Backends that hold a process or a port open (``ehw-sim``, ``ehw-board``) must be closed, so callers use
 ``with open_evaluator(arch, backend) as ev: ev.evaluate(configs, inputs)``.
 """
 
@@ -26,9 +30,11 @@ from .gen.regmap import BUSES, SERIAL_BUSES
 
 EHW_BUSES = BUSES + SERIAL_BUSES  # what the ehw-sim backend takes: the HPS buses and the UART link
 
-__all__ = ["BACKENDS", "BUSES", "EHW_BUSES", "FixedFloatEvaluator", "open_evaluator", "evaluate_pairs", "reference_backend"]
+__all__ = ["BACKENDS", "BOARD_OPTIONS", "BUSES", "EHW_BACKENDS", "EHW_BUSES", "FixedFloatEvaluator", "open_evaluator", "evaluate_pairs", "reference_backend"]
 
-BACKENDS = ("soft", "soft-fixed", "ehw-sim")
+BACKENDS = ("soft", "soft-fixed", "ehw-sim", "ehw-board")
+EHW_BACKENDS = ("ehw-sim", "ehw-board")  # the hardware ones: a bus is part of what ran
+BOARD_OPTIONS = ("port", "baud", "offset", "timeout", "serial_port")  # what ehw-board takes (the others: ehw-sim's)
 
 
 class FixedFloatEvaluator:
@@ -70,9 +76,15 @@ def open_evaluator(arch: Architecture, backend: str = "soft", *, bus: str = "axi
                    **options: Any) -> Iterator[Evaluator]:
     """An Evaluator for ``arch`` on ``backend``, closed when the block ends.
 
-    ``options`` go to the ehw-sim backend (see vpld_hw.cosim.ehw).
+    ``options`` go to the ehw-sim backend (see vpld_hw.cosim.ehw) or the ehw-board one
+    (:data:`BOARD_OPTIONS`, see vpld_hw.driver.evaluator.open_board_evaluator).
     """
     _check(backend, bus)
+    board = {k: v for k, v in options.items() if k in BOARD_OPTIONS and v is not None}
+    if backend != "ehw-board" and board:
+        k = next(iter(board))
+        raise VpldError(f"--{k} is an option of the ehw-board backend", field=f"--{k}", value=board[k],
+                        expected="--backend ehw-board too")
     if backend == "soft":
         from .soft import compile
 
@@ -84,10 +96,23 @@ def open_evaluator(arch: Architecture, backend: str = "soft", *, bus: str = "axi
             from .soft import compile
 
             yield compile(arch)
+    elif backend == "ehw-board":
+        other = sorted(k for k, v in options.items() if k not in BOARD_OPTIONS and v is not None)
+        if other:
+            name = "--ehw-master" if other[0] == "master" else "--" + other[0].replace("_", "-")
+            raise VpldError("the real board has no co-simulation options", field=name, value=options[other[0]],
+                            expected="nothing (or --backend ehw-sim)")
+        from .driver.evaluator import open_board_evaluator
+
+        ev = open_board_evaluator(arch, bus=bus, **board)
+        try:
+            yield ev
+        finally:
+            ev.close()
     else:
         from .cosim.ehw import EhwSimEvaluator
 
-        ev = EhwSimEvaluator(arch, bus=bus, **options)
+        ev = EhwSimEvaluator(arch, bus=bus, **{k: v for k, v in options.items() if k not in BOARD_OPTIONS})
         try:
             yield ev
         finally:

@@ -20,15 +20,15 @@ from ...errors import VpldError
 
 def _controller(args, cfg):
     """(controller kind checked, evaluator context) for --controller / --backend / --bus / --arch."""
-    from ...backends import BACKENDS, BUSES, open_evaluator
+    from ...backends import BACKENDS, EHW_BUSES, open_evaluator
     from .controllers import KINDS, arch_for
 
     if args.controller not in KINDS:
         raise VpldError(field="--controller", value=args.controller, expected=" | ".join(KINDS))
     if args.backend not in BACKENDS:
         raise VpldError(field="--backend", value=args.backend, expected=" | ".join(BACKENDS))
-    if args.bus not in BUSES:
-        raise VpldError(field="--bus", value=args.bus, expected=" | ".join(BUSES))
+    if args.bus not in EHW_BUSES:
+        raise VpldError(field="--bus", value=args.bus, expected=" | ".join(EHW_BUSES))
     if args.controller == "ann":
         if args.backend != "soft":
             raise VpldError(field="--backend", value=args.backend,
@@ -226,15 +226,16 @@ def _bench_table(rep) -> None:
 
 
 def add_commands(groups: dict, arch_help: str) -> None:
-    from ...backends import BACKENDS, BUSES
+    from ...backends import BACKENDS, EHW_BUSES
 
     def common(p):
         p.add_argument("--controller", required=True, metavar="{dvpld,fvpld,ann}",
                        help="D-VPLD 52-78 (logic31), F-VPLD 52-78 (arith21-relu) or ANN 35-52-78")
         p.add_argument("--backend", default="soft", metavar="{" + ",".join(BACKENDS) + "}",
                        help="evaluator of the VPLD controllers (default soft; the ANN runs in software)")
-        p.add_argument("--bus", default="axi", metavar="{" + ",".join(BUSES) + "}", help="bus of --backend ehw-sim")
-        ehw_master_option(p)
+        p.add_argument("--bus", default="axi", metavar="{" + ",".join(EHW_BUSES) + "}",
+                       help="bus of --backend ehw-sim / ehw-board")
+        ehw_master_option(p, board=True)
         p.add_argument("--arch", default=None, help="another VPLD architecture for the controller: " + arch_help)
         p.add_argument("--noise-trials", type=positive("--noise-trials"), default=None,
                        help="noisy copies of each letter per flipped-pixel count (default from the task config: 100)")

@@ -61,8 +61,10 @@ def cmd_evolve(args: argparse.Namespace) -> int:
         results = evolve.runs(make_ga, fitness_fn(ev, arch), seeds, max_generations=gens,
                               solved=lambda f: f >= 1.0, checkpoint_dir=ckpt, every=args.checkpoint_every or 10,
                               progress=progress)
+    from ...backends import EHW_BACKENDS
+
     meta = {"task": "example", "controller": "vpld", "arch": arch.name, "arch_hash": arch.hash,
-            "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None, **ehw_meta(ev),
+            "backend": args.backend, "bus": args.bus if args.backend in EHW_BACKENDS else None, **ehw_meta(ev),
             "seeds": seeds}
     best = max(results.runs, key=lambda r: (r.best_fitness, -r.generations))
     write_evolution(out, results, title=f"example {arch.name}: 4-bit adder", meta=meta, spec=spec, best=best,
@@ -88,7 +90,7 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--checkpoint-every", type=positive("--checkpoint-every"), default=None,
                    help="checkpoint every K generations into OUT/checkpoints (a rerun resumes from them)")
     e.add_argument("--backend", default="soft", choices=BACKENDS, help="where the VPLD runs")
-    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim")
-    ehw_master_option(e)
+    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim / ehw-board")
+    ehw_master_option(e, board=True)
     no_plots_option(e)
     e.set_defaults(func=cmd_evolve)

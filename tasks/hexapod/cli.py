@@ -143,8 +143,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--config", default=None, help="task config TOML (default: the shipped tasks/hexapod/task.toml)")
     e.add_argument("--backend", default="soft", choices=BACKENDS,
                    help="VPLD units on the software VPLD (soft) or on the co-simulated EHW through its bus (ehw-sim)")
-    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim")
-    ehw_master_option(e)
+    e.add_argument("--bus", default="axi", choices=EHW_BUSES, help="bus of --backend ehw-sim / ehw-board")
+    ehw_master_option(e, board=True)
     no_plots_option(e)
     e.set_defaults(func=cmd_evolve)
 

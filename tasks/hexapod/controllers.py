@@ -106,8 +106,10 @@ class VPLDController:
         return np.ascontiguousarray(d.transpose(1, 2, 0))
 
     def meta(self) -> dict:
+        from ...backends import EHW_BACKENDS
+
         return {"controller": "vpld", "arch": self.arch.name, "arch_hash": self.arch.hash, "cbs_bits": self.arch.cbs_bits,
-                "backend": self.backend, **({"bus": self.evaluator.bus_kind} if self.backend == "ehw-sim" else {})}
+                "backend": self.backend, **({"bus": self.evaluator.bus_kind} if self.backend in EHW_BACKENDS else {})}
 
 
 def resolve_arch(arch: str | Architecture) -> Architecture:

@@ -69,10 +69,10 @@ def rows() -> list:
 
 
 def experiment(cell: Mapping, meta: Mapping) -> str:
-    """``vpld`` (the software VPLD), ``ehw`` (the VPLD on the co-simulated EHW) or ``ann``."""
+    """``vpld`` (the software VPLD), ``ehw`` (the VPLD on the co-simulated or the real EHW) or ``ann``."""
     if cell["controller"] == "vpld":
         backend = meta.get("backend", (cell.get("options") or {}).get("backend", "soft"))
-        return "ehw" if backend == "ehw-sim" else "vpld"
+        return "ehw" if backend in ("ehw-sim", "ehw-board") else "vpld"
     return cell["controller"]
 
 

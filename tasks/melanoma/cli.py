@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ...backends import BACKENDS, BUSES
+from ...backends import BACKENDS, EHW_BACKENDS, EHW_BUSES
 from ...cli.common import (Parser, console, ehw_master_option, ehw_meta, ehw_options, no_plots_option, out_dir, out_path,
                            positive, run_bench, seed)
 from ...errors import VpldError
@@ -185,7 +185,7 @@ def cmd_evolve(args: argparse.Namespace) -> int:
             results[kind] = evolve_runs(clf, data, ev, seeds, generations=gens, population=pop,
                                         mutation_rate=cfg.mutation_rate, progress=progress)
             bar.update(task, completed=len(seeds))
-    meta = {"backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None, **masters, "seeds": seeds,
+    meta = {"backend": args.backend, "bus": args.bus if args.backend in EHW_BACKENDS else None, **masters, "seeds": seeds,
             "features": str(args.features) if args.features else None, "synthetic_images": args.synthetic,
             "config": cfg.source, **{f"data_{k}": v for k, v in data.meta.items()}}
     write_results(out, results, clfs, meta, data.synthetic, plots=not args.no_plots)
@@ -248,8 +248,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
     e.add_argument("--generations", type=positive("--generations"), default=None, help="generations (default 1000)")
     e.add_argument("--population", type=_population, default=None, help="population size (default 100)")
     e.add_argument("--backend", choices=BACKENDS, default="soft", help="VPLD evaluator (ehw-sim: simulated hardware)")
-    e.add_argument("--bus", choices=BUSES, default="axi", help="bus of the ehw-sim backend")
-    ehw_master_option(e)
+    e.add_argument("--bus", choices=EHW_BUSES, default="axi", help="bus of the ehw-sim / ehw-board backend")
+    ehw_master_option(e, board=True)
     e.add_argument("--arch", default=None,
                    help="another VPLD architecture, e.g. a derived 16-1 / 16-3 / 16-9 D-VPLD (1 or a multiple of 3 "
                         "outputs) or 16-1 / 16-3 F-VPLD, FE table logic21 / logic31 or arith21-sigmoid / "

@@ -43,10 +43,10 @@ def _shorten(arena, cfg, duration: float | None, starts: int | None):
 
 
 def _backend_checks(ctl, backend: str, bus: str) -> None:
-    from ...backends import BACKENDS, BUSES
+    from ...backends import BACKENDS, EHW_BUSES
 
     _choice(backend, BACKENDS, "--backend")
-    _choice(bus, BUSES, "--bus")
+    _choice(bus, EHW_BUSES, "--bus")
     if ctl.kind == "ann" and backend != "soft":
         raise VpldError(field="--backend", value=backend, expected="soft for the ANN controller (it has no hardware)")
 
@@ -107,7 +107,9 @@ def cmd_evolve(args: argparse.Namespace) -> int:
         for where, arena in () if args.no_plots else (("evolve", a_ev), ("test", a_te)):
             plots[where] = (arena, score_genome(ctl, arena, best.best_genome, noise_seed=cfg.validate_noise_seed,
                                                 ev=ev, record=True))
-    meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend == "ehw-sim" else None,
+    from ...backends import EHW_BACKENDS
+
+    meta = {**ctl.meta(), "backend": args.backend, "bus": args.bus if args.backend in EHW_BACKENDS else None,
             **ehw_meta(ev), "seeds": seeds, "config": cfg.source, "arena_evolve": a_ev.summary(),
             "arena_test": a_te.summary(),
             "thesis_mean_fitness": thesis_fitness(ctl), "best_run_seed": best.seed}
@@ -242,13 +244,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def add_commands(groups: dict, arch_help: str) -> None:
-    from ...backends import BACKENDS, BUSES
+    from ...backends import BACKENDS, EHW_BUSES
 
     def common(p, what: str) -> None:
         p.add_argument("--backend", default="soft", metavar="|".join(BACKENDS),
                        help="where the VPLD controller runs (ehw-sim: the co-simulated hardware in the loop)")
-        p.add_argument("--bus", default="axi", metavar="|".join(BUSES), help="bus of the ehw-sim backend")
-        ehw_master_option(p)
+        p.add_argument("--bus", default="axi", metavar="|".join(EHW_BUSES),
+                       help="bus of the ehw-sim / ehw-board backend")
+        ehw_master_option(p, board=True)
         p.add_argument("--config", default=None, help="task config TOML (default: tasks/nav2wd/task.toml)")
 
     def duration(text: str) -> float:

@@ -23,7 +23,7 @@ __all__ = ["EXIT_BAD_INPUT", "build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__, registry
-    from . import campaign, core, cosim, gen, pnr, prove, report, timing
+    from . import board, campaign, core, cosim, gen, pnr, prove, report, timing
 
     p = Parser(prog="vpld-hw", description="VPLD software and evolvable hardware from one architecture description.")
     p.add_argument("--version", action="version", version=f"vpld-hw {__version__}")
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     pnr.add_commands(groups, ARCH_HELP)
     cosim.add_commands(groups, ARCH_HELP)
     prove.add_commands(groups, ARCH_HELP)
+    board.add_commands(groups, ARCH_HELP)
     for task in registry.tasks():
         task.add_commands(groups, ARCH_HELP)
     for module in (timing, campaign, report):

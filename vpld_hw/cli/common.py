@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import VpldError
 
-__all__ = ["ARCH_HELP", "EHW_MASTERS", "EXIT_BAD_INPUT", "Parser", "console", "dump", "ehw_master_option", "ehw_meta",
+__all__ = ["ARCH_HELP", "EHW_MASTERS", "EXIT_BAD_INPUT", "Parser", "console", "dump", "board_options", "ehw_master_option", "ehw_meta",
            "ehw_options", "evolve_progress", "hidden_layers", "int_at_least",
            "no_plots_option", "out_dir", "out_path", "positive", "print_targets", "read_array", "run_bench", "seed",
            "run_command", "spinner", "task_parser", "write_array", "write_evolution", "write_text"]
@@ -160,21 +160,35 @@ seed = int_at_least("--seed", 0, "a non-negative integer")
 EHW_MASTERS = ("fast", "cocotb")  # vpld_hw.cosim.ehw.MASTERS (not imported: the parser stays light)
 
 
-def ehw_master_option(p: argparse.ArgumentParser) -> None:
+def ehw_master_option(p: argparse.ArgumentParser, *, board: bool = False) -> None:
     """``--ehw-master fast|cocotb`` on a command that runs ``--backend ehw-sim`` (or co-simulates anyway).
 
     fast: the C++ bus master inside the Verilator model, whole batches per exchange (the default);
     cocotb: the per-clock cocotb masters (waveform-friendly, third-party clients). Read by
-    :func:`ehw_options`; the default (no option) is ``$VPLD_HW_EHW_MASTER`` or fast."""
+    :func:`ehw_options`; the default (no option) is ``$VPLD_HW_EHW_MASTER`` or fast.
+    ``board``: the command also takes ``--backend ehw-board``, so add :func:`board_options`."""
     p.add_argument("--ehw-master", choices=EHW_MASTERS, default=None,
                    help="who clocks the co-simulated bus: fast (a C++ bus master inside the Verilator model, "
                         "whole batches at once; the default) or cocotb (the per-clock cocotb masters)")
+    if board:
+        board_options(p)
+
+
+def board_options(p: argparse.ArgumentParser) -> None:
+    """Where the real EHW is (``--backend ehw-board``, ``vpld-hw board check``): ``--port`` and ``--baud``
+    (the UART link), ``--offset`` (the component on the DE10-Nano's bridge, through /dev/mem)."""
+    p.add_argument("--port", metavar="DEVICE",
+                   help="with --backend ehw-board --bus uart: the board's serial device (e.g. /dev/ttyUSB0)")
+    p.add_argument("--baud", type=positive("--baud"), help="the UART link's baud (default 115200, as vpld-hw gen)")
+    p.add_argument("--offset", type=int_at_least("--offset", 0, "a byte offset (0x... allowed)"),
+                   help="with --backend ehw-board on the DE10-Nano: the component's offset on the lightweight "
+                        "bridge (default the generated system's, 0x40000)")
 
 
 def ehw_options(args: argparse.Namespace) -> dict:
-    """The ``open_evaluator`` / ``EhwSimEvaluator`` options of :func:`ehw_master_option` (empty: the default)."""
-    master = getattr(args, "ehw_master", None)
-    return {} if master is None else {"master": master}
+    """The ``open_evaluator`` options of :func:`ehw_master_option` and :func:`board_options` (only those given)."""
+    names = {"ehw_master": "master", "port": "port", "baud": "baud", "offset": "offset"}
+    return {key: getattr(args, a) for a, key in names.items() if getattr(args, a, None) is not None}
 
 
 def ehw_meta(ev: Any) -> dict:

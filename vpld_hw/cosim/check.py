@@ -252,6 +252,7 @@ def check(
     progress: Callable[[int, int], None] | None = None,
     replay: tuple[np.ndarray, np.ndarray] | None = None,
     master: str | None = None,
+    evaluator: Any = None,
 ) -> dict[str, Any]:
     """Run the plan through the simulated EHW on ``bus``; the report (JSON-able).
 
@@ -263,12 +264,21 @@ def check(
     diagnosis; ``wave_dir`` receives the waveforms. ``replay`` = (one
     configuration [n_fabs, muxes+1], its input vectors [V, inputs] as bits or
     codes) runs just those instead of the plan (e.g. a counterexample of
-    ``vpld-hw prove``).
+    ``vpld-hw prove``). ``evaluator``: an open driver Evaluator of real hardware
+    (:class:`vpld_hw.driver.evaluator.BoardEvaluator`, ``vpld-hw board check``) to run the plan
+    through instead of the simulation (left open; no diagnosis or waveforms: the simulated design
+    is not what differs).
     """
+    from contextlib import nullcontext
+
     from .ehw import EhwSimEvaluator, resolve_master
 
-    master = resolve_master(master, driver)
-    chunk = chunk or (2000 if master == "fast" else 200)
+    board = evaluator is not None
+    if board and (fault is not None or wave_dir is not None):
+        raise VpldError("a fault or waveforms belong to the simulated EHW", field="--fault" if fault else "--wave-dir",
+                        value=fault.describe() if fault else str(wave_dir), expected="nothing with a real board")
+    master = None if board else resolve_master(master, driver)
+    chunk = chunk or (2000 if board or master == "fast" else 200)
     if replay is None:
         p = plan(arch, vectors, seed, per_config=per_config)
     else:
@@ -279,7 +289,9 @@ def check(
     soft_s = time.perf_counter() - t0
     got = np.empty_like(want)
     t0 = time.perf_counter()
-    with EhwSimEvaluator(arch, bus=bus, driver=driver, fault=fault, model=model, master=master) as ev:
+    opened = nullcontext(evaluator) if board else EhwSimEvaluator(arch, bus=bus, driver=driver, fault=fault,
+                                                                   model=model, master=master)
+    with opened as ev:
         start_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         for c0 in range(0, len(p.configs), chunk):
@@ -288,24 +300,33 @@ def check(
                 progress(min(len(p.configs), c0 + chunk) * per_config, p.vectors)
         run_s = time.perf_counter() - t1
         totals = ev.totals()
-        build_s = ev.build_seconds
+        build_s = getattr(ev, "build_seconds", 0.0)
+    if board:
+        bus = ev.bus_kind
     bad = np.argwhere((got != want).any(axis=2))
     report: dict[str, Any] = {
-        "arch": arch.name, "bus": bus, "driver": driver or bus, "master": master, "seed": seed,
-        "per_config": per_config, "rung": "sampled (random and directed vectors through the bus)",
+        "arch": arch.name, "backend": ev.backend, "bus": bus, "driver": None if board else driver or bus,
+        "master": master, "seed": seed, "per_config": per_config,
+        "rung": "on the board (random and directed vectors through its bus)" if board
+        else "sampled (random and directed vectors through the bus)",
         "fault": None if fault is None else fault.describe(),
         "vectors": p.vectors, "configurations": len(p.configs),
         "directed_configurations": sum(k != "random" for k in p.kinds),
         "mismatches": int(len(bad)),
         "mismatching_configurations": int(np.unique(bad[:, 0]).size) if len(bad) else 0,
         "vectors_per_second": p.vectors / run_s if run_s > 0 else None,
-        "seconds": {"simulation": run_s, "simulator_start": start_s, "build_or_cache": build_s, "software": soft_s,
-                    "simulator_cpu": totals["sim_cpu_s"]},
-        "bus_cost": {k: totals[k] for k in ("bus_reads", "bus_writes", "cycles", "commits", "requests")},
-        "clocks_per_second": totals["cycles"] / run_s if run_s > 0 else None,
-        "cycles_per_vector": totals["cycles"] / p.vectors,
         "coverage": coverage(arch, p.configs),
     }
+    if board:  # the board's own counts: bus words, commits, and the link's frames and bytes
+        report["seconds"] = {"board": run_s, "software": soft_s}
+        report["bus_cost"] = {k: totals[k] for k in ("bus_reads", "bus_writes", "commits", "frames", "bytes_out",
+                                                     "bytes_in", "requests") if k in totals}
+    else:
+        report["seconds"] = {"simulation": run_s, "simulator_start": start_s, "build_or_cache": build_s,
+                             "software": soft_s, "simulator_cpu": totals["sim_cpu_s"]}
+        report["bus_cost"] = {k: totals[k] for k in ("bus_reads", "bus_writes", "cycles", "commits", "requests")}
+        report["clocks_per_second"] = totals["cycles"] / run_s if run_s > 0 else None
+        report["cycles_per_vector"] = totals["cycles"] / p.vectors
     if len(bad):
         c, v = (int(i) for i in bad[0])
         first = {
@@ -314,7 +335,8 @@ def check(
             "cbs": _fields(arch, p.configs[c]),
         }
         failing = [int(i) for i in bad[bad[:, 0] == c][:, 1]]
-        first["diagnosis"] = _diagnose(arch, p.configs[c], p.inputs[c][failing], fault, wave_dir)
+        if not board:
+            first["diagnosis"] = _diagnose(arch, p.configs[c], p.inputs[c][failing], fault, wave_dir)
         if wave_dir is not None:
             replay = _bus_wave_fast if master == "fast" else _bus_wave
             first["bus_wave"] = str(replay(arch, bus, fault, p.configs[c], p.inputs[c][failing], wave_dir))
@@ -400,17 +422,25 @@ def _read_op(bus: str, regmap: dict, offset: int) -> dict:
 def format_report(rep: dict) -> str:
     """A few lines for the terminal."""
     cov = rep["coverage"]
+    if rep.get("backend") == "ehw-board":
+        cost = rep["bus_cost"]
+        where = f"the board over {rep['bus']}"
+        speed = (f"{rep['vectors_per_second']:.0f} vectors/s, {cost['bus_reads']} reads, {cost['bus_writes']} writes"
+                 + (f", {cost['bytes_out'] + cost['bytes_in']} bytes on the link" if "bytes_out" in cost else ""))
+    else:
+        where = f"{rep['driver']} ({rep.get('master', 'cocotb')} master)"
+        speed = f"{rep['vectors_per_second']:.0f} vectors/s, {rep['cycles_per_vector']:.1f} bus clocks per vector"
     lines = [
-        f"{rep['arch']} over {rep['driver']} ({rep.get('master', 'cocotb')} master): {rep['vectors']} vectors ({rep['configurations']} configurations, "
-        f"{rep['directed_configurations']} directed), {rep['mismatches']} mismatches, "
-        f"{rep['vectors_per_second']:.0f} vectors/s, {rep['cycles_per_vector']:.1f} bus clocks per vector",
+        f"{rep['arch']} over {where}: {rep['vectors']} vectors ({rep['configurations']} configurations, "
+        f"{rep['directed_configurations']} directed), {rep['mismatches']} mismatches, {speed}",
         f"coverage: FE functions {cov['fe_functions']['hit']}/{cov['fe_functions']['total']}, "
         f"out-of-range FE codes {cov['fe_out_of_range_codes']['hit']}/{cov['fe_out_of_range_codes']['total']}, "
         f"mux values {cov['mux_values']['hit']}/{cov['mux_values']['total']}",
     ]
     first = rep.get("first_mismatch")
     if first:
-        d = first["diagnosis"]
+        d = first.get("diagnosis") or {"message": "the board differs from the software model (a board has no probes "
+                                                  "to locate it; the report's cbs lists every field)"}
         lines.append(
             f"FIRST MISMATCH: configuration {first['configuration']} ({first['purpose']}), vector {first['vector']}: "
             f"hardware {first['hardware']} != software {first['software']}"

@@ -61,9 +61,8 @@ from typing import Any
 import numpy as np
 
 from ..arch import Architecture
-from ..cbs import check_configs
 from ..errors import VpldError
-from ..evaluator import check_inputs
+from ..driver.evaluator import DRIVER_CALLS, DriverEvaluator
 
 BUS_DRIVERS = ("axi", "axi-lite", "avalon", "pio", "uart")
 # Who clocks the bus transactions: the C++ bus master inside the Verilator model
@@ -75,8 +74,6 @@ MASTER_ENV = "VPLD_HW_EHW_MASTER"  # the default master when none is given
 # C++ build per architecture).
 MODEL_ENV = "VPLD_HW_EHW_MODEL"
 TB_SERVER = "vpld_hw.cosim.tb_server"
-DRIVER_CALLS = ("check_identity", "write_cbs", "commit", "write_inputs", "read_outputs", "evaluate_one")
-
 
 def resolve_master(master: str | None, driver: str | None = None) -> str:
     """``master`` checked; None: cocotb for cocotbext-axi's ``axi-lite`` driver (a cocotb master), else
@@ -179,7 +176,7 @@ class CostLog(list):
         return dict(self._sums)
 
 
-class EhwSimEvaluator:
+class EhwSimEvaluator(DriverEvaluator):
     """Evaluator protocol over the co-simulated EHW (``backend = "ehw-sim"``).
 
     ``bus``: which generated top level (axi, avalon, pio, uart); ``master``: ``"fast"``
@@ -390,76 +387,11 @@ class EhwSimEvaluator:
             shutil.rmtree(self._run_dir, ignore_errors=True)
             self._run_dir = None
 
-    def __enter__(self) -> "EhwSimEvaluator":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     def __del__(self) -> None:  # a forgotten close() must not leave a simulator running
         try:
             self.close()
         except Exception:
             pass
-
-    # ------------------------------------------------------------------ the Evaluator protocol
-    def _configs(self, configs: Any) -> np.ndarray:
-        cfg = check_configs(self.arch, configs, strict=False)
-        return (cfg[None] if cfg.ndim == 2 else cfg).astype(np.int64)
-
-    def _codes(self, inputs: Any) -> np.ndarray:
-        x = check_inputs(self.arch, inputs)
-        if self.arch.datatype == "float":
-            from ..fixed import to_fixed
-
-            return to_fixed(x, self.arch.hardware).astype(np.int64)
-        return x
-
-    def _decode(self, y: np.ndarray) -> np.ndarray:
-        if self.arch.datatype == "float":
-            from ..fixed import from_fixed
-
-            return from_fixed(y, self.arch.hardware)
-        return y.astype(np.uint8)
-
-    def evaluate(self, configs: Any, inputs: Any) -> np.ndarray:
-        """configs [P, n_fabs, muxes+1], inputs [N, inputs] -> outputs [P, N, outputs]."""
-        return self._decode(self._request("evaluate", self._configs(configs), self._codes(inputs)))
-
-    def evaluate_codes(self, configs: Any, codes: Any) -> np.ndarray:
-        """As :meth:`evaluate` with integer input codes in, integer output codes out (fixed point)."""
-        from ..fixed import FixedVPLD
-
-        x = FixedVPLD(self.arch).check_codes(codes) if self.arch.hardware.fixed else check_inputs(self.arch, codes)
-        return self._request("evaluate", self._configs(configs), x)
-
-    def evaluate_grouped(self, configs: Any, inputs: Any, *, codes: bool = False) -> np.ndarray:
-        """Configuration p on its own vectors: [P, ...] x [P, V, inputs] -> [P, V, outputs].
-
-        ``codes``: integer input and output codes (fixed point) instead of floats.
-        """
-        cfg = self._configs(configs)
-        x = np.asarray(inputs)
-        if x.ndim != 3 or x.shape[0] != cfg.shape[0]:
-            raise VpldError(field="inputs.shape", value=tuple(x.shape),
-                            expected=f"[{cfg.shape[0]}, V, {self.arch.inputs}] (vectors per configuration)")
-        P, V = x.shape[:2]
-        flat = x.reshape(P * V, -1)
-        if codes and self.arch.hardware.fixed:
-            from ..fixed import FixedVPLD
-
-            flat = FixedVPLD(self.arch).check_codes(flat)
-        else:
-            flat = self._codes(flat)
-        y = self._request("grouped", cfg, flat.reshape(P, V, -1), vectors=V)
-        return y if codes else self._decode(y)
-
-    def evaluate_pairs(self, configs: Any, inputs: Any) -> np.ndarray:
-        """Configuration p on input vector p: [P, ...] x [P, inputs] -> [P, outputs] (closed loop)."""
-        x = np.asarray(inputs)
-        if x.ndim != 2:
-            raise VpldError(field="inputs.shape", value=tuple(x.shape), expected=f"[P, {self.arch.inputs}]")
-        return self.evaluate_grouped(configs, x[:, None])[:, 0]
 
     def call(self, name: str, *args: Any) -> Any:
         """One operation of the board driver on the simulated EHW: ``check_identity``,

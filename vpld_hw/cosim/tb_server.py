@@ -35,7 +35,7 @@ from cocotb.clock import Clock
 from ..driver.bus import DriverError
 from ..driver.vpld import AsyncVpldDriver
 from .drivers import CLOCK_NS, make_bus
-from .ehw import DRIVER_CALLS
+from ..driver.evaluator import DRIVER_CALLS
 
 
 def _delta(before: dict, after: dict) -> dict:

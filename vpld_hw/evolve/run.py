@@ -494,5 +494,5 @@ class CountedFitness:
         out = {"individuals": self.individuals, **{k: v * self.individuals for k, v in self.per_individual.items()}}
         if self.evaluator is not None:
             t = self.evaluator.totals()
-            out.update({name: t[k] for k, name in EVALUATOR_COUNTS.items()})
+            out.update({name: t[k] for k, name in EVALUATOR_COUNTS.items() if k in t})  # a board has no clocks
         return out

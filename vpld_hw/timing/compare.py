@@ -31,7 +31,7 @@ import numpy as np
 from .model import DEPLOYMENTS, MEASURED, Implementation, model_run
 from .platform import load_platforms
 from .units import si
-from .workload import Workload, bus_profile, measure
+from .workload import PROFILE_BUSES, Workload, bus_profile, measure
 
 __all__ = ["run_compare", "write_report"]
 
@@ -101,7 +101,7 @@ def run_compare(wl: Workload, arch_name: str | None = None, *, runs: int = 5, se
     say("measuring unit costs here")
     work = measure(wl, arch_name)
     x = wl.inputs(wl.steps())
-    profiles = {b: bus_profile(arch, b, x) for b in ("axi", "avalon", "pio")}
+    profiles = {b: bus_profile(arch, b, x) for b in PROFILE_BUSES}
     cpa = {bus: measured_cpa}
     for b in ("axi", "avalon", "pio"):
         if b not in cpa:

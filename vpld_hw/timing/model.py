@@ -13,6 +13,8 @@ where each part runs:
 ``ehw-de10-pio`` the same, the EHW behind PIO cores (the ``pio`` bus variant)
 ``ehw-serial``  GA and task simulation on the PC, the EHW on a board (DE0-Nano, NIOS
                 II) reached over the 115,200-baud serial link
+``ehw-uart``    GA and task simulation on the PC, the EHW behind vpld-hw's own UART
+                bridge (``--bus uart``, a ULX3S) at 115,200 baud: no CPU on the board
 ==============  =====================================================================
 
 plus two that are measured, not modelled: ``vpld-here`` (the soft run) and
@@ -29,7 +31,14 @@ Time = compute + bus + link + fabric:
 * link: bytes x bits per byte / baud: per configuration a command byte and the
   CBS, per input vector a command byte and the input bits, per output vector
   the output bits; plus the board program's register accesses
-  (``cpu.cycles_per_access`` at its clock);
+  (``cpu.cycles_per_access`` at its clock). For ``ehw-uart`` the bytes are the
+  measured ones of the UART protocol (:func:`~.workload.bus_profile` frames the
+  driver's batches with the real host link: frame headers, CRCs, escapes, ENDs),
+  per configuration and per vector, each way; the line is full duplex and the host
+  keeps a window of frames in flight, so a run's link time is the longer
+  direction's, and a controller step's (the propagation delay) is its request
+  and then its answer. The bridge makes the accesses itself (one per fabric
+  clock); the host's driver packs them (its per-access time, as on a bus);
 * fabric: the EHW's clock cycles (bus handshakes and the core's latency) at
   the fabric clock.
 
@@ -61,7 +70,7 @@ class Deployment:
     name: str
     label: str
     host: str  # platform running the GA and the task simulation
-    path: str  # "soft" | "bus" | "link"
+    path: str  # "soft" | "bus" | "link" (a board program behind a serial link) | "uart" (the UART bridge)
     board: str | None = None
     bus: str | None = None  # the EHW's bus variant
     link: str | None = None
@@ -78,6 +87,8 @@ DEPLOYMENTS = {
                    board="de10-nano", bus="pio"),
         Deployment("ehw-serial", "EHW on a DE0-Nano (NIOS II), GA on the PC, 115,200-baud serial link",
                    "pc-i7-11700k", "link", board="de0-nano", bus="avalon", link="serial-115200"),
+        Deployment("ehw-uart", "EHW on a ULX3S behind vpld-hw's UART bridge, GA on the PC, 115,200 baud",
+                   "pc-i7-11700k", "uart", board="ulx3s-85f", bus="uart", link="serial-115200"),
     )
 }
 MEASURED = {"vpld-here": "VPLD on this machine (measured)", "ehw-sim": "co-simulated EHW on this machine (measured)"}
@@ -200,6 +211,20 @@ def model_run(counts: Mapping[str, Any], deployment: str, platforms: Mapping[str
             per = impl.access_s * impl.code_factor / s + board.get("bus.bridge_ns") * 1e-9
             parts["bus"] = n_acc * per
             step["bus"] = units * per_step_acc * per
+        elif d.path == "uart":  # the measured frames of vpld-hw/uart/1; the bridge makes the accesses
+            link = _platform(platforms, d.link, "link")
+            if not prof.vector_bytes_out:
+                raise VpldError("the bus profile has no UART byte counts", field="bus profile", value=prof.bus,
+                                expected="the uart bus's profile (workload.bus_profile(arch, 'uart', ...))")
+            per_bit = link.get("link.bits_per_byte") / link.get("link.baud")
+            v = c["vpld_evaluations"]
+            out_b = c["configs"] * prof.config_bytes_out + v * prof.vector_bytes_out
+            in_b = c["configs"] * prof.config_bytes_in + v * prof.vector_bytes_in
+            parts["link"] = max(out_b, in_b) * per_bit
+            step["link"] = units * (prof.vector_bytes_out + prof.vector_bytes_in) * per_bit
+            per = impl.access_s * impl.code_factor / s  # the host's driver, packing each access into a frame
+            parts["bus"] = n_acc * per
+            step["bus"] = units * per_step_acc * per
         else:  # link: the PC talks to the board program, which makes the register accesses
             link = _platform(platforms, d.link, "link")
             bits, baud = link.get("link.bits_per_byte"), link.get("link.baud")
@@ -216,7 +241,7 @@ def model_run(counts: Mapping[str, Any], deployment: str, platforms: Mapping[str
             step["bus"] = units * per_step_acc * nios
     total = sum(parts.values())
     watts = host.get("power.watts")
-    if d.path == "link":
+    if d.path in ("link", "uart"):  # the PC and the board it talks to
         watts += _platform(platforms, d.board, "board").get("power.watts")
     energy = {"joules": total * watts}
     if host.has("power.watts_max"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..errors import VpldError
 from .model import Implementation, model_run
-from .workload import bus_profile, measure, workloads
+from .workload import PROFILE_BUSES, bus_profile, measure, workloads
 
 __all__ = ["model_results"]
 
@@ -30,7 +30,7 @@ def model_results(data, src: str, deps: list, platforms, clocks_per_access: floa
         progress("measuring unit costs here")
         work = measure(wl, meta["arch"])
     progress("bus profiles")
-    profiles = {b: bus_profile(arch, b, wl.inputs(10)) for b in ("axi", "avalon", "pio")}
+    profiles = {b: bus_profile(arch, b, wl.inputs(10)) for b in PROFILE_BUSES}
     impl = Implementation.from_work("vpld-hw", work, thesis=False)
     cpa = {"axi": clocks_per_access, "avalon": clocks_per_access, "pio": clocks_per_access}
     if meta.get("backend") == "ehw-sim" and meta.get("bus") in cpa:  # the run measured its bus's clocks per access

@@ -31,8 +31,12 @@ from ..arch import Architecture
 from ..errors import VpldError
 from ..measure import min_cpu
 
-__all__ = ["BusProfile", "Workload", "bus_profile", "driver_access_seconds", "get_workload", "measure", "min_cpu",
+__all__ = ["PROFILE_BUSES", "BusProfile", "Workload", "bus_profile", "driver_access_seconds", "get_workload", "measure", "min_cpu",
            "workloads"]
+
+
+# the buses the deployments of the model use (vpld_hw.gen.regmap.BUSES + SERIAL_BUSES)
+PROFILE_BUSES = ("axi", "avalon", "pio", "uart")
 
 
 class Workload(Protocol):
@@ -112,6 +116,11 @@ class BusProfile:
     in_bits: int  # the signals' bits (a serial link sends these, not whole words)
     out_bits: int
     cbs_fields: int  # multiplexer selects and FE codes (n_fabs x (muxes + 1))
+    # the uart bus: bytes on the line (frames, escapes and ENDs included) per configuration and per vector
+    config_bytes_out: float = 0.0
+    config_bytes_in: float = 0.0
+    vector_bytes_out: float = 0.0
+    vector_bytes_in: float = 0.0
 
     def accesses(self, configs: float, vectors: float) -> dict:
         return {"writes": configs * self.config_writes + vectors * self.vector_writes,
@@ -167,7 +176,7 @@ def bus_profile(arch: Architecture, bus: str, inputs: np.ndarray, *, configs: in
     from ..soft import compile
 
     rm = rmap.build(arch, bus).to_json()
-    soft = compile(arch)
+    soft = compile(arch)  # the outputs' values change only the escapes of the uart bus's answers
     cbus = _classifying_bus(FakeRegisterFile(rm, soft.evaluate), rm)
     drv = VpldDriver(cbus, rm)
     drv.check_identity()
@@ -177,11 +186,39 @@ def bus_profile(arch: Architecture, bus: str, inputs: np.ndarray, *, configs: in
     cbus.n = {k: 0 for k in cbus.n}
     drv.evaluate(cfg[1:], inputs)
     n, K, V = cbus.n, configs, configs * len(inputs)
+    line = _uart_bytes(rm, soft.evaluate, cfg, inputs) if bus in rmap.SERIAL_BUSES else {}
     return BusProfile(bus, (n["cbs"] + n["control_w"]) / K, n["control_r"] / K, n["in"] / V, n["out"] / V,
                       n["wait"] / V, int(rm["latency"]), arch.cbs_bits, int(rm["windows"]["cbs"]["words"]),
                       int(rm["windows"]["in"]["words"]), int(rm["windows"]["out"]["words"]),
                       arch.inputs * int(rm["signal_bits"]), arch.outputs * int(rm["signal_bits"]),
-                      arch.n_fabs * (arch.muxes + 1))
+                      arch.n_fabs * (arch.muxes + 1), **line)
+
+
+def _uart_bytes(rm: dict, evaluate_fn, cfg: np.ndarray, inputs: np.ndarray) -> dict:
+    """Bytes on the UART line per configuration and per vector, each way: the real host link
+    (:class:`~vpld_hw.driver.uart.UartBus`) framing the driver's batches for the software bridge.
+    Two runs, on ``inputs`` and on ``inputs`` twice over, separate the configurations' share from
+    the vectors' (the same configurations, so the same CBS frames)."""
+    from ..driver.fake import FakeRegisterFile, FakeSerialPort, FakeUartBridge
+    from ..driver.uart import UartBus
+    from ..driver.vpld import VpldDriver
+
+    def run(x: np.ndarray) -> tuple[int, int]:
+        port = FakeSerialPort(FakeUartBridge(FakeRegisterFile(rm, evaluate_fn), rm["uart"]))
+        link = UartBus(port, baud=rm["uart"]["baud"], limits=rm["uart"])
+        drv = VpldDriver(link, rm)
+        drv.check_identity()
+        drv.evaluate(cfg[:1], x)
+        link.reset_counts()
+        drv.evaluate(cfg[1:], x)
+        c = link.counts()
+        return c["bytes_out"], c["bytes_in"]
+
+    K, V = len(cfg) - 1, len(inputs)
+    (o1, i1), (o2, i2) = run(inputs), run(np.concatenate([inputs, inputs]))
+    vo, vi = (o2 - o1) / (K * V), (i2 - i1) / (K * V)
+    return {"config_bytes_out": (o1 - K * V * vo) / K, "config_bytes_in": (i1 - K * V * vi) / K,
+            "vector_bytes_out": vo, "vector_bytes_in": vi}
 
 
 def driver_access_seconds(arch: Architecture) -> float:
