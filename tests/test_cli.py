@@ -184,3 +184,26 @@ def test_console_script_help(script, tmp_path):
     for sub in (["arch", "show"], ["eval"], ["random-cbs"], ["bench", "soft"], ["cbs", "pack"], ["fe", "show"]):
         r = script(*sub, "--help", cwd=tmp_path)
         assert r.returncode == 0 and "usage" in r.stdout, sub
+
+
+def test_long_work_prints_plain_progress_lines_where_no_terminal_shows_a_bar(monkeypatch, tmp_path, capsys):
+    """Output to a file (a nohup log, CI): the bars cannot be drawn, so a line on stderr now and then
+    (here every update: the interval set to 0) says how far the command is; stdout is unchanged."""
+    from vpld_hw.cli import common, main
+
+    assert main(["evolve", "example", "--runs", "2", "--generations", "3", "--no-plots", "--out",
+                 str(tmp_path / "quiet")]) == 0
+    quiet = capsys.readouterr()
+    first = [x for x in quiet.err.splitlines() if x.startswith("example example-8-5")]
+    # every 30 s by default: in a 1 s command the first update only
+    assert len(first) == 1 and " 0/2 run 1/2 seed 0 gen 0" in first[0], quiet.err
+    monkeypatch.setattr(common, "PLAIN_PROGRESS_EVERY_S", 0.0)
+    assert main(["evolve", "example", "--runs", "2", "--generations", "3", "--no-plots", "--out",
+                 str(tmp_path / "o")]) == 0
+    cap = capsys.readouterr()
+    lines = [x for x in cap.err.splitlines() if x.startswith("example example-8-5")]
+    assert len(lines) > 4 and any("run 2/2 seed 1 gen 2" in x for x in lines), cap.err
+    assert cap.out.replace(str(tmp_path / "o"), "") == quiet.out.replace(str(tmp_path / "quiet"), "")
+    with common.status(common.console(), "proving") as spin:  # the spinners' stand-in
+        spin.update("proving: step 2")
+    assert capsys.readouterr().err.splitlines() == ["proving", "proving: step 2"]

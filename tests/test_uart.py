@@ -359,6 +359,20 @@ def test_gen_ulx3s_plan_and_refusals(tmp_path):
         assert not bad.exists()
 
 
+def test_gen_ulx3s_build_of_a_small_vpld_makes_a_bitstream_that_meets_timing(tmp_path):
+    """The default run's --build (the hexapod's is under -m slow): a 4-input [2, 2] VPLD to a .bit here."""
+    from vpld_hw.cli import main
+
+    arch = tmp_path / "tiny.toml"
+    arch.write_text('[vpld]\nname = "tiny-4-2-2"\ninputs = 4\nlayers = [2, 2]\nfe_table = "logic32"\n')
+    out = tmp_path / "u"
+    assert main(["gen", str(arch), "--platform", "ulx3s-85f", "--bus", "uart", "--build", "--out", str(out)]) == 0
+    module = json.loads((out / "manifest.json").read_text())["module"]
+    assert (out / "ulx3s" / "build" / f"{module}.bit").stat().st_size > 100_000
+    timing = json.loads((out / "ulx3s" / "timing.json").read_text())
+    assert timing["met"] and timing["achieved_mhz"] >= timing["board_clock_mhz"] == 25.0
+
+
 @pytest.mark.slow
 def test_gen_ulx3s_build_makes_a_bitstream_that_meets_timing(tmp_path):
     """--build: the .bit produced here by YoWASP Yosys + nextpnr-ecp5 + ecppack, timing kept and met."""

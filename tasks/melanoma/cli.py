@@ -12,7 +12,7 @@ import argparse
 
 from ...backends import BACKENDS, EHW_BACKENDS, EHW_BUSES
 from ...cli.common import (Parser, console, ehw_master_option, ehw_meta, ehw_options, no_plots_option, out_dir, out_path,
-                           positive, run_bench, seed)
+                           positive, progress_bar, run_bench, seed)
 from ...errors import VpldError
 
 
@@ -51,13 +51,12 @@ def _progress():
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
     )
 
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(), transient=True)
+    return progress_bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), transient=True)
 
 
 def _extract(cases, cfg, *, seed, masks, images=None, label="extracting features"):

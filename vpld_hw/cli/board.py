@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import board_options, console, dump, out_path, positive, seed, write_text
+from .common import board_options, console, dump, out_path, positive, seed, status, write_text
 
 __all__ = ["add_commands", "cmd_board_check"]
 
@@ -22,9 +22,9 @@ def cmd_board_check(args: argparse.Namespace) -> int:
         ident = ", ".join(f"{k} 0x{v:X}" for k, v in ev.identity.items())
         con.print(f"{arch.name} on {getattr(ev.driver.bus, 'name', bus)} ({bus} bus): identity matches ({ident})",
                   highlight=False, soft_wrap=True)
-        with con.status("checking", spinner="dots") as status:
+        with status(con, "checking") as spin:
             rep = check(arch, vectors=args.vectors, seed=args.seed, per_config=args.per_config, evaluator=ev,
-                        progress=lambda done, total: status.update(f"{done}/{total} vectors"))
+                        progress=lambda done, total: spin.update(f"{done}/{total} vectors"))
     rep["identity"] = dict(ev.identity)
     con.print(format_report(rep), highlight=False, soft_wrap=True)
     if json_out:

@@ -14,7 +14,7 @@ import sys
 import time
 
 from ..errors import VpldError
-from .common import out_dir, positive
+from .common import out_dir, positive, progress_bar
 
 EXIT_FAILED_RUNS = 1
 EXIT_INTERRUPTED = 130
@@ -41,7 +41,6 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
     )
@@ -62,8 +61,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return 0
     command = "vpld-hw " + shlex.join(sys.argv[1:] if sys.argv[1:2] == ["campaign"] else
                                       ["campaign", args.config, "--out", args.out])
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False) as bar:
+    with progress_bar(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False) as bar:
         from ..campaign.runner import select_cells
 
         chosen = select_cells(c, args.cells)

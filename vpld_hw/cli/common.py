@@ -22,8 +22,8 @@ from ..errors import VpldError
 
 __all__ = ["ARCH_HELP", "EHW_MASTERS", "EXIT_BAD_INPUT", "Parser", "console", "dump", "board_options", "ehw_master_option", "ehw_meta",
            "ehw_options", "evolve_progress", "hidden_layers", "int_at_least",
-           "no_plots_option", "out_dir", "out_path", "positive", "print_targets", "read_array", "run_bench", "seed",
-           "run_command", "spinner", "task_parser", "write_array", "write_evolution", "write_text"]
+           "no_plots_option", "out_dir", "out_path", "positive", "print_targets", "progress_bar", "read_array", "run_bench",
+           "seed", "run_command", "spinner", "status", "task_parser", "write_array", "write_evolution", "write_text"]
 
 EXIT_BAD_INPUT = 2
 ARCH_HELP = "an architecture .toml file or the name of a shipped one (vpld-hw arch list)"
@@ -224,19 +224,88 @@ def no_plots_option(p: argparse.ArgumentParser) -> None:
 # ----------------------------------------------------------------------------- progress and outputs
 
 
+# Where no terminal shows a bar (output to a file, nohup, CI), long work prints a plain progress
+# line on stderr at most this often (seconds), so a log shows how far it is.
+PLAIN_PROGRESS_EVERY_S = 30.0
+
+
+class _PlainLines:
+    """Rate-limited progress lines on stderr."""
+
+    def __init__(self) -> None:
+        import time
+
+        self._clock = time.monotonic
+        self._last: dict[Any, float] = {}
+
+    def line(self, key: Any, text: str, *, force: bool = False) -> None:
+        now = self._clock()
+        if force or now - self._last.get(key, -PLAIN_PROGRESS_EVERY_S) >= PLAIN_PROGRESS_EVERY_S:
+            self._last[key] = now
+            print(text, file=sys.stderr, flush=True)
+
+
+def progress_bar(*columns: Any, **options: Any):
+    """A rich ``Progress`` (the commands' bars) that, where its console is not a terminal, also prints a
+    plain line per task on stderr at most every :data:`PLAIN_PROGRESS_EVERY_S` seconds and when the task
+    completes: description, done / total, its ``info`` field, elapsed seconds."""
+    from rich.progress import Progress
+
+    class LoggedProgress(Progress):
+        plain = _PlainLines()
+
+        def update(self, task_id: Any, **kw: Any) -> None:
+            super().update(task_id, **kw)
+            self._plain(task_id)
+
+        def advance(self, task_id: Any, advance: float = 1) -> None:
+            super().advance(task_id, advance)
+            self._plain(task_id)
+
+        def _plain(self, task_id: Any) -> None:
+            if self.console.is_terminal:
+                return
+            t = next((t for t in self.tasks if t.id == task_id), None)
+            if t is None:
+                return
+            done = f" {t.completed:g}/{t.total:g}" if t.total else ""
+            info = t.fields.get("info")
+            self.plain.line(task_id, f"{t.description}{done}{' ' + str(info) if info else ''} "
+                                     f"({t.elapsed or 0:.0f} s)", force=bool(t.total) and t.finished)
+
+    return LoggedProgress(*columns, **options)
+
+
+class _PlainStatus:
+    def __init__(self, text: str) -> None:
+        self.plain = _PlainLines()
+        self.plain.line(0, text, force=True)
+
+    def update(self, text: str) -> None:
+        self.plain.line(0, text)
+
+
+def status(con: Any, text: str):
+    """``con.status(text)`` (a spinner whose text ``.update`` changes) on a terminal; elsewhere plain
+    lines on stderr (the first at once, then at most every :data:`PLAIN_PROGRESS_EVERY_S` seconds)."""
+    from contextlib import nullcontext
+
+    return con.status(text, spinner="dots") if con.is_terminal else nullcontext(_PlainStatus(text))
+
+
 def evolve_progress():
     """The evolve commands' progress bar: description, bar, a free ``info`` field, elapsed time."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
-                    TimeElapsedColumn(), transient=True)
+    return progress_bar(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                        TimeElapsedColumn(), transient=True)
 
 
 def spinner():
     """A spinner with a changing description (benchmarks, calibrations: no known total)."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from rich.progress import SpinnerColumn, TextColumn, TimeElapsedColumn
 
-    return Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True)
+    return progress_bar(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True)
 
 
 def write_evolution(out: Path, results: Any, *, title: str, meta: Mapping, spec: Any, best: Any,

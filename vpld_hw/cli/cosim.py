@@ -10,7 +10,8 @@ import argparse
 from pathlib import Path
 
 from ..errors import VpldError
-from .common import Parser, console, dump, ehw_master_option, ehw_options, out_path, positive, run_bench, seed, write_text
+from .common import (Parser, console, dump, ehw_master_option, ehw_options, out_path, positive, progress_bar, run_bench, seed,
+                     write_text)
 
 ALL = "all"
 
@@ -71,7 +72,7 @@ def _replay(args: argparse.Namespace, archs):
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
     json_out = out_path(args.json, "--json") if args.json else None
     wave_dir = Path(args.wave_dir) if args.wave_dir else None
@@ -94,8 +95,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     replay = _replay(args, archs)
     reports = []
     con = console()
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), transient=True, console=con) as bar:
+    with progress_bar(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeElapsedColumn(), transient=True, console=con) as bar:
         for arch in archs:
             for bus in buses:
                 task = bar.add_task(f"{arch.name} {bus}", total=args.vectors)

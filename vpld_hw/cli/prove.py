@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import VpldError
-from .common import console, dump, out_dir, out_path, write_text
+from .common import console, dump, out_dir, out_path, status, write_text
 from .cosim import fault_option
 
 ALL = "all"
@@ -55,11 +55,11 @@ def cmd_prove(args: argparse.Namespace) -> int:
     con = console()
     reports = []
     for arch in archs:
-        with con.status("proving", spinner="dots") as status:
+        with status(con, "proving") as spin:
             rep = prove(arch, core=not args.no_core, buses=buses, freeze=freeze, fault=args.fault,
                         timeout=args.timeout, fab_timeout=min(args.fab_timeout, args.timeout),
                         cache=not args.no_cache, codes=args.fe_code, bus_mode=args.bus_mode,
-                        progress=lambda text, a=arch: status.update(f"{a.name}: {text}"))
+                        progress=lambda text, a=arch: spin.update(f"{a.name}: {text}"))
         if rep.get("first_mismatch", {}).get("replayable"):
             where = cex_dir if len(archs) == 1 else cex_dir / arch.name
             write_counterexample(rep, arch, where, fault=args.fault)

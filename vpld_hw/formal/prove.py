@@ -192,6 +192,14 @@ def _lower(top: str) -> list[str]:
     return [f"hierarchy -top {top}", "flatten", "opt", "wreduce", "opt", "techmap", "opt -fast", ABC, "opt_clean"]
 
 
+def _lower_rtl(top: str) -> list[str]:
+    """Word-level cells straight to ``sat`` (no AIG): for the stub-core bus claims, where there are no two
+    designs for SAT sweeping to merge and the AIG only multiplies the unrolled problem (hexapod-8-8-8-8-5
+    AXI: 8.0 M variables and 22 M clauses mapped, which the WebAssembly Yosys could not hold; 2.8 M and
+    7.8 M unmapped, proven in 451 s, 1.5 GB; hexapod-5-5 AXI 40 s mapped, 17 s unmapped)."""
+    return [f"hierarchy -top {top}", "flatten", "opt", "wreduce", "opt", "opt_clean"]
+
+
 def _miter_script(head: Sequence[str], gold: str, gate: str, sat: str, *, outputs: bool = False) -> list[str]:
     """``head`` (reading and preparing both designs), the miter, its lowering to an AIG, ``sat``.
 
@@ -745,7 +753,7 @@ class _Prover:
                      f"returns the core's output word, every response is OKAY, {bound}; with the core proof: the "
                      f"driver reads the reference's outputs")
             method = (f"bounded: sat -seq {h.steps} over harness + generated top with its core replaced by a stub "
-                      "whose outputs are free in every clock, its ports watched")
+                      "whose outputs are free in every clock, its ports watched (word-level cells, not mapped to an AIG)")
         p = Proof(bus, scope, method)
         files = {"top.v": text, "harness.v": h.text}
         if mode == "end-to-end":
@@ -757,7 +765,7 @@ class _Prover:
             connect = [f"connect -nomap -set {probe} dut.core.{roles[probe[6:]].lstrip(chr(92))}" for probe in h.probes]
             script = [*(f"read_verilog {f}" for f in ("top.v", "harness.v")), "read_verilog -formal stub.v",
                       f"chtype -map {core} core_stub", "hierarchy -top bus_check", "proc", "flatten", *connect,
-                      "memory", "opt_clean", *_SANE, *_lower("bus_check")]
+                      "memory", "opt_clean", *_SANE, *_lower_rtl("bus_check")]
         self.progress(f"{bus}: the driver's sequence through the generated top ({mode})")
         r = self.run(files, [*script, f"{_sat('bmc', self.timeout, h.steps)} -show-inputs -show-outputs "
                                       "-dump_json cex.json bus_check"])
