@@ -137,6 +137,7 @@ def test_board_check_refuses_another_design_on_the_board(capsys):
     (["board", "check", "hexapod-5-5", "--port", "/nonexistent/tty"], "--port"),
     (["board", "check", "hexapod-5-5", "--bus", "axi", "--port", "/dev/null"], "--port"),
     (["board", "check", "hexapod-5-5", "--port", "x", "--offset", "0x100"], "--offset"),
+    (["board", "check", "hexapod-5-5"], "--port"),  # /dev/mem: only on the DE10-Nano's ARM, not this x86
     (["evolve", "hexapod", "--controller", "vpld", "--backend", "ehw-sim", "--port", "/dev/ttyUSB0"], "--port"),
     (["evolve", "hexapod", "--controller", "vpld", "--backend", "ehw-board", "--bus", "uart"], "--port"),
 ])

@@ -202,6 +202,12 @@ def open_board_evaluator(arch: Architecture, *, bus: str = "uart", port: str | N
         if port is not None or baud is not None:
             field, value = ("--port", port) if port is not None else ("--baud", baud)
             raise VpldError(f"{field} sets the UART link", field=field, value=value, expected="--bus uart too")
+        import platform
+
+        if not platform.machine().startswith(("arm", "aarch64")):  # 0xFF200000 is the Cyclone V HPS's bridge
+            raise VpldError(f"the {bus} bus is reached through /dev/mem on the DE10-Nano's ARM; this machine is "
+                            f"{platform.machine()}", field="--port", value=None,
+                            expected="a board's serial device with --bus uart (or run on the DE10-Nano)")
         from ..gen.quartus import load_board
         from .devmem import DevMemBus
 
