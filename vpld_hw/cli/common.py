@@ -12,6 +12,7 @@ import argparse
 import io
 import json
 import sys
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -233,13 +234,10 @@ class _PlainLines:
     """Rate-limited progress lines on stderr."""
 
     def __init__(self) -> None:
-        import time
-
-        self._clock = time.monotonic
         self._last: dict[Any, float] = {}
 
     def line(self, key: Any, text: str, *, force: bool = False) -> None:
-        now = self._clock()
+        now = time.monotonic()
         if force or now - self._last.get(key, -PLAIN_PROGRESS_EVERY_S) >= PLAIN_PROGRESS_EVERY_S:
             self._last[key] = now
             print(text, file=sys.stderr, flush=True)

@@ -75,6 +75,7 @@ MASTER_ENV = "VPLD_HW_EHW_MASTER"  # the default master when none is given
 MODEL_ENV = "VPLD_HW_EHW_MODEL"
 TB_SERVER = "vpld_hw.cosim.tb_server"
 
+
 def resolve_master(master: str | None, driver: str | None = None) -> str:
     """``master`` checked; None: cocotb for cocotbext-axi's ``axi-lite`` driver (a cocotb master), else
     ``$VPLD_HW_EHW_MASTER`` or ``fast``."""
