@@ -23,7 +23,7 @@ from ..errors import VpldError
 
 __all__ = ["ARCH_HELP", "EHW_MASTERS", "EXIT_BAD_INPUT", "Parser", "console", "dump", "board_options", "ehw_master_option", "ehw_meta",
            "ehw_options", "evolve_progress", "hidden_layers", "int_at_least",
-           "no_plots_option", "out_dir", "out_path", "positive", "print_targets", "progress_bar", "read_array", "run_bench",
+           "no_plots_option", "out_dir", "out_path", "positive", "positive_number", "print_targets", "progress_bar", "read_array", "run_bench",
            "seed", "run_command", "spinner", "status", "task_parser", "write_array", "write_evolution", "write_text"]
 
 EXIT_BAD_INPUT = 2
@@ -154,6 +154,21 @@ def int_at_least(name: str, low: int, what: str):
 
 
 seed = int_at_least("--seed", 0, "a non-negative integer")
+
+
+def positive_number(name: str, what: str):
+    """An argparse type for option ``name``: a positive real number (``what``: "a positive ...")."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = 0.0
+        if not v > 0:  # NaN too
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: expected {what}")
+        return v
+
+    return conv
 
 
 # ----------------------------------------------------------------------------- the ehw-sim bus master

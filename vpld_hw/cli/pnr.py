@@ -7,29 +7,13 @@ import argparse
 import sys
 import time
 
-from .common import dump, out_path, seed, spinner, write_text
+from .common import dump, out_path, positive_number, seed, spinner, write_text
 
 ALL_VARIANTS = ("axi", "avalon", "pio", "frozen")
 
 
-def _freq(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = -1.0
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"--freq = {text!r}: expected a positive clock in MHz")
-    return v
-
-
-def _timeout(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = -1.0
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"--timeout = {text!r}: expected a positive number of seconds")
-    return v
+_freq = positive_number("--freq", "a positive clock in MHz")
+_timeout = positive_number("--timeout", "a positive number of seconds")
 
 
 def _summary(r: dict) -> str:

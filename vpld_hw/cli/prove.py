@@ -9,30 +9,14 @@ from __future__ import annotations
 import argparse
 
 from ..errors import VpldError
-from .common import console, dump, out_dir, out_path, status, write_text
+from .common import console, dump, int_at_least, out_dir, out_path, positive_number, status, write_text
 from .cosim import fault_option
 
 ALL = "all"
 
 
-def _fe_code(text: str) -> int:
-    try:
-        v = int(text, 0)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"--fe-code = {text!r}: expected a non-negative FE code")
-    return v
-
-
-def _timeout(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = 0.0
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"--timeout = {text!r}: expected a positive number of seconds")
-    return v
+_fe_code = int_at_least("--fe-code", 0, "a non-negative FE code")
+_timeout = positive_number("--timeout", "a positive number of seconds")
 
 
 def cmd_prove(args: argparse.Namespace) -> int:
