@@ -229,15 +229,20 @@ class _Body:
     def mux(self, stem: str, sel: str, signals: Sequence[str]) -> str:
         """``case`` over ``sel``: signal s for s < len(signals), else 0."""
         out = self.reg(stem)
-        self.lines.append(f"  always @* begin")
-        self.lines.append(f"    {out} = {self.zero()};  // (also where every code has a branch: no undefined value)")
-        self.lines.append(f"    case ({sel})")
-        for s, sig in enumerate(signals):
-            self.lines.append(f"      {s}: {out} = {sig};")
-        self.lines.append(f"      default: {out} = {self.zero()};")
-        self.lines.append(f"    endcase")
-        self.lines.append(f"  end")
+        self.case(out, sel, signals)
         return out
+
+    def case(self, out: str, sel: str, values: Sequence[str]) -> None:
+        """``out`` = value k when ``sel`` is k < len(values), else 0 (also the default before the case, so
+        no code leaves an undefined value, even where every code has a branch)."""
+        self.lines.append("  always @* begin")
+        self.lines.append(f"    {out} = {self.zero()};")
+        self.lines.append(f"    case ({sel})")
+        for k, v in enumerate(values):
+            self.lines.append(f"      {k}: {out} = {v};")
+        self.lines.append(f"      default: {out} = {self.zero()};")
+        self.lines.append("    endcase")
+        self.lines.append("  end")
 
     def expr(self, e: tuple, operands: Sequence[str], memo: dict) -> str:
         """The value of expression tree ``e`` over ``operands`` (fixed point: one wire per node)."""
@@ -267,14 +272,7 @@ class _Body:
         memo: dict = {}
         values = [self.expr(e, operands, memo) for e in table.exprs]
         pre = self.reg(f"{stem}_v" if self.fixed else stem)
-        self.lines.append(f"  always @* begin")
-        self.lines.append(f"    {pre} = {self.zero()};")
-        self.lines.append(f"    case ({sel})")
-        for code, v in enumerate(values):
-            self.lines.append(f"      {code}: {pre} = {v};")
-        self.lines.append(f"      default: {pre} = {self.zero()};")
-        self.lines.append(f"    endcase")
-        self.lines.append(f"  end")
+        self.case(pre, sel, values)
         if not self.fixed:
             return pre
         # the output function applies to the table's codes only
