@@ -203,9 +203,9 @@ def test_hardware_options_and_identity():
     base = dict(name="hw", inputs=8, layers=[4, 2], fe_table="arith21-clamp2")
     a = Architecture.build(**base)
     assert (a.hardware.pipeline, a.hardware.qformat, a.hardware.word_bits) == ("layer", "Q4.11", 16)
-    assert a.hardware.latency(a.n_layers) == 2
+    assert a.latency == 2
     b = Architecture.build(**base, hardware={"pipeline": "combinational", "qformat": "Q3.12"})
-    assert b.hardware.latency(b.n_layers) == 0 and b.hardware.word_bits == 16
+    assert b.latency == 0 and b.hardware.word_bits == 16
     # same function (CBS files stay valid), different hardware identity
     assert a.hash == b.hash and a.hw_hash != b.hw_hash
     d = Architecture.build("hd", 8, [4, 2], "logic21")

@@ -290,7 +290,7 @@ def test_counts_recorded():
     assert (c.configs, c.vectors, c.commits, c.backend) == (P, N, P, "ehw-board")
     assert c.bus_writes == P * (n_cbs + 1 + N * n_in)
     assert c.bus_reads == 1 + P * (1 + N * n_out)  # COMMITS once before, then after each commit
-    assert c.waited_clocks == P * N * arch.hardware.latency(arch.n_layers)
+    assert c.waited_clocks == P * N * arch.latency
     assert c.wall_s > 0 and fake.counts()["reads"] == c.bus_reads and c.as_dict()["bus_writes"] == c.bus_writes
 
 

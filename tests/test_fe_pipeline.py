@@ -32,7 +32,7 @@ def test_option_latency_and_hashes():
     for n in range(slots + 3):
         a = _arch(n)
         assert a.hardware.fe_stages == n
-        assert a.hardware.latency(a.n_layers) == a.n_layers * (1 + n)
+        assert a.latency == a.n_layers * (1 + n)
         assert a.summary()["hardware"]["latency"] == a.n_layers * (1 + n)
         assert a.hash == base.hash  # the VPLD's function (and its CBS files) are unchanged
         assert (a.hw_hash == base.hw_hash) == (n == 0)  # the EHW's identity is not
@@ -115,7 +115,7 @@ def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     from vpld_hw.gen.core import Core
 
     arch = _arch(stages, table)
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     rng = np.random.default_rng(stages)
     cfgs = [CBS.random(arch, rng) for _ in range(10)]
     x = _inputs(arch, rng, 10)
@@ -131,7 +131,7 @@ def test_frozen_core_has_the_same_pipeline(stages):
     from vpld_hw.gen.top import FrozenEHW
 
     arch = _arch(stages, "arith21-sigmoid")
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     rng = np.random.default_rng(5)
     x = _inputs(arch, rng, 12)
     for _ in range(3):
@@ -144,7 +144,7 @@ def test_generated_files_report_the_latency(tmp_path):
     from vpld_hw.gen.emit import generate
 
     arch = _arch(2)
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     assert lat == 6
     generate(arch, tmp_path / "g", bus="axi")
     rm = json.loads((tmp_path / "g" / "regmap.json").read_text())
@@ -174,7 +174,7 @@ def test_cosim_check_through_the_bus_and_the_latency_register():
     from vpld_hw.cosim.ehw import EhwSimEvaluator
 
     arch = _arch(2)
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     with EhwSimEvaluator(arch, bus="axi", model="all") as ev:
         assert ev.identity["LATENCY"] == lat == 6
     for bus in ("axi", "pio"):

@@ -247,7 +247,7 @@ def test_frozen_core_equals_reconfigurable_core_and_soft_model(name, pipeline):
             m.d.comb += [core.x.eq(self.x), core.y.eq(core.y), self.y.eq(core.y), core.cbs.eq(cfg.pack())]
             return m
 
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     xs = [_pack(v, w) for v in x]
     frozen = [_unpack(v, arch.outputs, w) for v in _simulate(FrozenEHW(arch, cfg.flat.tolist()), xs, lat, w)]
     reconf = [_unpack(v, arch.outputs, w) for v in _simulate(Reconf(), xs, lat, w)]

@@ -175,7 +175,7 @@ def test_axi_bursts_ids_and_unsupported_bursts():
     assert a[1]["data"] == words and a[1]["resp"] == [OKAY] * n and a[1]["id"] == [0x123] * n
     assert a[1]["last"] == [0] * (n - 1) + [1]
     assert a[2]["data"] == [regmap_mod.MAGIC] * 3 and a[2]["id"] == [7] * 3
-    assert a[3]["data"][0] == arch.hardware.latency(arch.n_layers)
+    assert a[3]["data"][0] == arch.latency
     assert rm.at(rm["COMMITS"].offset + 4) is None
     assert a[3]["resp"] == [OKAY] * 4 + [DECERR] and a[3]["data"][4] == 0
     assert a[4] == {"resp": SLVERR, "id": 5}
@@ -192,7 +192,7 @@ def test_pio_smoke():
     arch = resolve("hexapod-5-5")
     rng = np.random.default_rng(3)
     soft = soft_compile(arch)
-    lat = arch.hardware.latency(arch.n_layers) + 1
+    lat = arch.latency + 1
     ops = [{"op": "pio_get", "port": "pio_id"}]
     checks = []
     a_cfg, b_cfg = CBS.random(arch, rng), CBS.random(arch, rng)

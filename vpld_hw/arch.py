@@ -25,7 +25,7 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -40,7 +40,7 @@ __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -91,12 +91,17 @@ class Hardware:
     signal that skips a stage is delayed to it, and the FE output is padded to
     exactly ``fe_stages`` clocks (:mod:`vpld_hw.gen.fe_fixed`). Values are
     unchanged: only when they appear.
+    ``fold`` (``pipeline = "layer"`` only, default 0 = not folded): a
+    time-multiplexed core of ``fold`` physical FABs that evaluate every layer's
+    FABs, ``fold`` per clock, layer after layer, keeping every FAB's output in
+    a register (:mod:`vpld_hw.gen.fold`): area for clocks per vector.
     """
 
     pipeline: str = "layer"
     int_bits: int | None = None
     frac_bits: int | None = None
     fe_stages: int = 0
+    fold: int = 0
 
     @property
     def fixed(self) -> bool:
@@ -111,19 +116,64 @@ class Hardware:
     def qformat(self) -> str | None:
         return None if self.frac_bits is None else f"Q{self.int_bits}.{self.frac_bits}"
 
-    def latency(self, n_layers: int) -> int:
-        """Clocks from a new input or commit to the outputs that answer it: per layer
-        its register (``pipeline = "layer"``) plus the FE's inner registers."""
-        return n_layers * ((1 if self.pipeline == "layer" else 0) + self.fe_stages)
+    def steps(self, layers: Sequence[int]) -> tuple[int, ...]:
+        """Clocks each layer's FABs take to enter the physical FABs: ``ceil(FABs / fold)``
+        folded, one clock (every FAB at once) otherwise."""
+        return tuple(-(-n // self.fold) if self.fold else 1 for n in layers)
+
+    def latency(self, layers: Sequence[int]) -> int:
+        """Clocks from a new input or commit to the outputs that answer it. Unfolded: per
+        layer its register (``pipeline = "layer"``) plus the FE's inner registers. Folded:
+        per layer its steps, then the FE's inner registers drain before the next layer
+        reads the results (vpld_hw.gen.fold)."""
+        per_fe = (1 if self.pipeline == "layer" else 0) + self.fe_stages
+        if not self.fold:
+            return len(layers) * per_fe
+        return sum(s + self.fe_stages for s in self.steps(layers))
+
+    def clocks_per_vector(self, layers: Sequence[int]) -> int:
+        """Clocks between two input vectors at full rate: 1 for an unfolded core (a
+        pipeline takes a vector per clock), the latency for a folded one (it holds one
+        vector at a time)."""
+        return self.latency(layers) if self.fold else 1
+
+    def unfolded(self) -> "Hardware":
+        """The same options without the fold (a frozen export is never folded: it holds one FE per FAB)."""
+        return replace(self, fold=0)
 
     def canonical(self) -> dict:
         out = {"pipeline": self.pipeline, "qformat": self.qformat}
         if self.fe_stages:  # absent when 0: every design without it keeps its hw_hash
             out["fe_stages"] = self.fe_stages
+        if self.fold:
+            out["fold"] = self.fold
         return out
 
 
-def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None) -> Hardware:
+def _fold_from(data: Mapping, pipeline: str, layers: Sequence[int], source: str | None) -> int:
+    fold = data.get("fold", 0)
+    widest = max(layers) if all(_is_int(n) for n in layers) and layers else 1
+    if not _is_int(fold) or not 0 <= fold <= widest:
+        raise VpldError(
+            source=source,
+            field="hardware.fold",
+            value=fold,
+            expected=f"an integer 0..{widest}: the physical FABs that evaluate every layer "
+            f"(0 = not folded; at most the widest layer's {widest} FABs)",
+        )
+    if fold and pipeline != "layer":
+        raise VpldError(
+            "a folded core evaluates over several clocks",
+            source=source,
+            field="hardware.fold",
+            value=fold,
+            expected='0 with pipeline = "combinational", or pipeline = "layer"',
+        )
+    return fold
+
+
+def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
+                   layers: Sequence[int] = ()) -> Hardware:
     if not isinstance(data, Mapping):
         raise VpldError(source=source, field="hardware", value=data, expected="a table")
     for key in data:
@@ -134,6 +184,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None)
         raise VpldError(
             source=source, field="hardware.pipeline", value=pipeline, expected=" or ".join(map(repr, PIPELINES))
         )
+    fold = _fold_from(data, pipeline, layers, source)
     if datatype == "digital":
         if "fe_stages" in data:
             raise VpldError(
@@ -151,7 +202,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None)
                 value=data["qformat"],
                 expected="no qformat (it applies to float VPLDs only)",
             )
-        return Hardware(pipeline)
+        return Hardware(pipeline, fold=fold)
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):
@@ -181,7 +232,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None)
             value=stages,
             expected='0 with pipeline = "combinational", or pipeline = "layer"',
         )
-    return Hardware(pipeline, int(m[1]), int(m[2]), stages)
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold)
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,7 +349,7 @@ class Architecture:
             description=description,
             thesis=dict(thesis),
             source=source,
-            hardware=_hardware_from(data.get("hardware", {}), datatype, table, source),
+            hardware=_hardware_from(data.get("hardware", {}), datatype, table, source, tuple(layers)),
         )
 
     @classmethod
@@ -354,6 +405,15 @@ class Architecture:
     @cached_property
     def mux_bits(self) -> tuple[int, ...]:
         return tuple(_bits(n) for n in self.layer_inputs)
+
+    @property
+    def latency(self) -> int:
+        """The EHW's LATENCY register: clocks from an input write or commit to the outputs."""
+        return self.hardware.latency(self.layers)
+
+    @property
+    def clocks_per_vector(self) -> int:
+        return self.hardware.clocks_per_vector(self.layers)
 
     @property
     def fe_bits(self) -> int:
@@ -502,7 +562,9 @@ class Architecture:
                 "pipeline": self.hardware.pipeline,
                 "qformat": self.hardware.qformat,
                 "fe_stages": self.hardware.fe_stages,
-                "latency": self.hardware.latency(self.n_layers),
+                "fold": self.hardware.fold,
+                "latency": self.latency,
+                "clocks_per_vector": self.clocks_per_vector,
                 "hw_hash": self.hw_hash,
             },
             "source": self.source,

@@ -39,7 +39,7 @@
 #include <vector>
 
 #include "verilated.h"
-#include "bulk_top.h"  // Top, VPLD_PIPELINED, VPLD_TRACE, VPLD_LAYERS, VPLD_LAT, *_BITS, PROBE_SEG_*
+#include "bulk_top.h"  // Top, VPLD_FOLD, VPLD_PIPELINED, VPLD_TRACE, VPLD_LAYERS, VPLD_LAT, *_BITS, PROBE_SEG_*
 #if VPLD_TRACE == 1
 #include "verilated_fst_c.h"
 typedef VerilatedFstC Tracer;
@@ -141,7 +141,29 @@ int main(int argc, char** argv) {
     for (uint32_t c = 0; c < n_configs; ++c) {
         put(top->cbs, &cbs[(size_t)c * CBS_WORDS]);
         const uint64_t n = count[c];
-#if VPLD_PIPELINED
+#if VPLD_FOLD
+        // a folded core (vpld_hw.gen.fold) holds one vector at a time: the vector and a
+        // start pulse in one clock, then VPLD_LAT clocks of its sequence; y and the probe
+        // (each FAB's mux outputs and FE output, held in registers) answer it.
+        for (uint64_t t = 0; t < n; ++t) {
+            put(top->x, &x[(base + t) * X_WORDS]);
+            top->start = 1;
+            for (unsigned k = 0; k <= VPLD_LAT; ++k) {
+                top->clk = 0;
+                top->eval();
+                DUMP();
+                top->clk = 1;
+                top->eval();
+                DUMP();
+                top->start = 0;
+            }
+            top->clk = 0;
+            top->eval();
+            get(top->y, &y[(base + t) * Y_WORDS]);
+            if (n_probe && slot[base + t] >= 0) get(top->probe, &probes[(size_t)slot[base + t] * PROBE_WORDS]);
+        }
+        cycles += n * (VPLD_LAT + 1);
+#elif VPLD_PIPELINED
         // cycle t: vector base+t enters layer 1; layer l (0-based) works on
         // the vector that entered l clocks ago; y after the clock edge is the
         // vector that entered VPLD_LAT clocks ago (with fe_stages, layer l reads

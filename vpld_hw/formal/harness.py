@@ -88,7 +88,7 @@ def _ports(arch: Architecture) -> tuple[int, int, int]:
 def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str) -> list[str]:
     cb, xb, yb = _ports(arch)
     if mode == "transparent":
-        lat = arch.hardware.latency(arch.n_layers)
+        lat = arch.latency
         check = [
             f"  wire [{cb - 1}:0] probe_cbs;",
             f"  wire [{xb - 1}:0] probe_x;",
@@ -135,7 +135,7 @@ def _word(vec: str, lo: int, width: int, fill: str) -> str:
 def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Harness:
     fixed = arch.hardware.fixed
     w = arch.hardware.word_bits
-    latency = arch.hardware.latency(arch.n_layers)
+    latency = arch.latency
     ops: list[tuple[bool, int, str, str, int]] = []  # (write, byte address, data, expected, out index)
     names: list[str] = []
 
@@ -228,7 +228,7 @@ def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Ha
 def _probes(arch: Architecture, mode: str) -> tuple[str, ...]:
     if mode != "transparent":
         return ()
-    return ("probe_cbs", "probe_x", "probe_y") + (("probe_rst",) if arch.hardware.latency(arch.n_layers) else ())
+    return ("probe_cbs", "probe_x", "probe_y") + (("probe_rst",) if arch.latency else ())
 
 
 def _axi(dut: str, ab: int) -> list[str]:
@@ -292,7 +292,7 @@ def _avalon(dut: str, ab: int) -> list[str]:
 
 def _pio(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Harness:
     cb, xb, yb = _ports(arch)
-    latency = arch.hardware.latency(arch.n_layers)
+    latency = arch.latency
     first = 3 + latency  # the commit's rising edge is in clock 2; the live CBS is loaded at its end
     steps = first + 3
     lines = _head(arch, ref, [f"input [{cb - 1}:0] cbs_free", f"output [{yb - 1}:0] pio_y"], mode)

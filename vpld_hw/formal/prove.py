@@ -231,7 +231,7 @@ def _hold(arch: Architecture, gold: str, gate: str, *, cbs: bool = True) -> str:
     (``cbs=False``: neither design has a CBS port, e.g. a frozen export against a wrapper)."""
     w = arch.hardware.word_bits
     cb, xb, yb = arch.cbs_bits, arch.inputs * w, arch.outputs * w
-    lat = arch.hardware.latency(arch.n_layers)
+    lat = arch.latency
     c = ".cbs(cbs), " if cbs else ""
     return "\n".join([
         "module hold_check (",
@@ -366,7 +366,7 @@ class _Prover:
         self.progress = progress or (lambda text: None)
         self.codes = None if codes is None else sorted(set(codes))
         self.piped = arch.hardware.pipeline == "layer"
-        self.lat = arch.hardware.latency(arch.n_layers)
+        self.lat = arch.latency
         self._gen: str | None = None
 
     # -------------------------------------------------------------- helpers

@@ -44,20 +44,22 @@ class FAB(wiring.Component):
 
     ``src``: the layer's input vector (``q`` signals); ``cfg``: this FAB's CBS
     slice (mux fields then the FE field, LSB first, as packed); ``y``: one signal.
-    With ``frozen`` (the field values) there is no ``cfg`` port.
+    With ``frozen`` (the field values) there is no ``cfg`` port. ``layer=None``: a
+    folded core's physical FAB (vpld_hw.gen.fold), wide enough for every layer (the
+    most signals, the widest mux fields), its FE code free to change every clock.
     """
 
-    def __init__(self, arch: Architecture, layer: int, frozen: Sequence[int] | None = None, *,
+    def __init__(self, arch: Architecture, layer: int | None, frozen: Sequence[int] | None = None, *,
                  fault: Fault | None = None, probe: bool = False):
         self.arch, self.layer = arch, layer
-        self.q = arch.layer_inputs[layer]
-        self.mux_bits = arch.mux_bits[layer]
+        self.q = max(arch.layer_inputs) if layer is None else arch.layer_inputs[layer]
+        self.mux_bits = max(arch.mux_bits) if layer is None else arch.mux_bits[layer]
         self.frozen = None if frozen is None else tuple(int(v) for v in frozen)
         self.fault = fault
         w = arch.hardware.word_bits
         sig = {"src": In(self.q * w), "y": Out(w)}
         if self.frozen is None:
-            sig["cfg"] = In(arch.fab_bits[layer])
+            sig["cfg"] = In(arch.muxes * self.mux_bits + arch.fe_bits)
         if probe:  # the mux outputs then the FE output, for the checker's trace
             sig["probe"] = Out((arch.muxes + 1) * w)
         super().__init__(sig)
@@ -99,7 +101,7 @@ class FAB(wiring.Component):
 
             sops = [o.as_signed() for o in ops]
             if self.frozen is None:
-                out = fixed_fe(m, arch.table, hw, fe_sel, *sops, name="fe")
+                out = fixed_fe(m, arch.table, hw, fe_sel, *sops, name="fe", follow_sel=self.layer is None)
             else:
                 out = fixed_fe_const(m, arch.table, hw, fe_sel, *sops)
             m.d.comb += self.y.eq(out)

@@ -236,7 +236,8 @@ def _select(m: Module, sel: Value, out: Signal, groups: Sequence[tuple[Any, Sequ
             m.d.comb += out.eq(groups[big][0])
 
 
-def fixed_fe(m: Module, table: FETable, hw: Hardware, sel: Value, *operands: Value, name: str = "fe") -> Signal:
+def fixed_fe(m: Module, table: FETable, hw: Hardware, sel: Value, *operands: Value, name: str = "fe",
+             follow_sel: bool = False) -> Signal:
     """Build the reconfigurable fixed-point FE in ``m`` (combinational); returns its ``signed(W)`` output.
 
     ``operands`` are the multiplexer outputs A, B, C, D, ... (``table.arity``
@@ -244,7 +245,9 @@ def fixed_fe(m: Module, table: FETable, hw: Hardware, sel: Value, *operands: Val
     least ``ceil(log2(table.size))`` bits. ``name`` prefixes every signal; the
     shared multipliers' operands are ``{name}_mul{j}a`` / ``{name}_mul{j}b``.
     It builds :func:`multiplier_binding` ``(table).slots`` W x W multipliers
-    (plus the small one of a sigmoid output function).
+    (plus the small one of a sigmoid output function). ``follow_sel`` (with
+    ``fe_stages``): ``sel`` travels down the pipeline with its operands, so the FE
+    code may change every clock (a folded core's physical FAB, vpld_hw.gen.fold).
     """
     fmt = _prepare(table, hw)
     args = _operands(table, fmt, operands, name)
@@ -257,7 +260,7 @@ def fixed_fe(m: Module, table: FETable, hw: Hardware, sel: Value, *operands: Val
     ops = _AmaranthOps(m, fmt, name)
     bind = multiplier_binding(table)
     if hw.fe_stages:
-        return _fixed_fe_staged(m, table, fmt, args, sel, ops, bind, hw.fe_stages, name)
+        return _fixed_fe_staged(m, table, fmt, args, sel, ops, bind, hw.fe_stages, name, follow_sel)
     nodes: dict = {}
 
     def value(sk):
@@ -398,9 +401,10 @@ def _node(st: _Stages, op: str, ins: list, fmt: FixedFormat, ops: _AmaranthOps) 
 
 
 def _finish(m: Module, st: _Stages, table: FETable, fmt: FixedFormat, ops: _AmaranthOps, v: Any, s: int,
-            stages: int, valid: Value | None) -> Signal:
+            stages: int, valid: Any) -> Signal:
     """Register the value when ``stages`` passes the multipliers, apply the output function,
-    pad to ``stages`` clocks; ``valid`` (the FE code names a function) else 0."""
+    pad to ``stages`` clocks; ``valid(stage)`` (the FE code names a function, as seen at that
+    stage) else 0, or ``None``: always valid."""
     slots = multiplier_slots(table)
     if stages > slots:
         v, s = st.put(st.register(v, "vq"), s + 1), s + 1
@@ -412,16 +416,27 @@ def _finish(m: Module, st: _Stages, table: FETable, fmt: FixedFormat, ops: _Amar
     ops.inner_stage = False
     assert s <= stages, f"stage {s} past {stages}"
     y = Signal(signed(fmt.width), name=f"{st.prefix}_f")
-    m.d.comb += y.eq(f if valid is None else Mux(valid, f, 0))
+    m.d.comb += y.eq(f if valid is None else Mux(valid(s), f, 0))
     st.put(y, s)
     return st.at(y, stages)
 
 
 def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, sel: Value, ops: _AmaranthOps,
-                     bind: MultiplierBinding, stages: int, name: str) -> Signal:
-    """:func:`fixed_fe` with a balanced pipeline of ``stages`` clocks (see above)."""
+                     bind: MultiplierBinding, stages: int, name: str, follow_sel: bool = False) -> Signal:
+    """:func:`fixed_fe` with a balanced pipeline of ``stages`` clocks (see above); with
+    ``follow_sel`` the FE code is delayed to the stage of each node that reads it."""
     st = _Stages(m, fmt.width, name)
     args = _staged_operands(st, table, args, stages)
+    sels = [sel]
+
+    def sel_at(s: int) -> Value:
+        if not follow_sel:
+            return sel
+        while len(sels) <= s:
+            r = Signal(len(sel), name=f"{name}_sel{len(sels)}")
+            m.d.sync += r.eq(sels[-1])
+            sels.append(r)
+        return sels[s]
     nodes: dict = {}
 
     def value(sk):
@@ -445,7 +460,7 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
         port_sigs = []
         for p, groups in zip("ab", cands):
             sig = Signal(signed(fmt.width), name=f"{name}_mul{j}{p}")
-            _select(m, sel, sig, [(st.at(v, s), codes) for v, codes in groups])
+            _select(m, sel_at(s), sig, [(st.at(v, s), codes) for v, codes in groups])
             port_sigs.append(st.put(sig, s))
         prod = eval_expr(("mul", ("var", 0), ("var", 1)), port_sigs, fmt, ops)
         if j < stages:
@@ -456,16 +471,18 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
         groups.setdefault(sk, []).append(f)
     results = [(value(sk), codes) for sk, codes in groups.items()]
     s = st.level([r for r, _ in results])
+    # delayed outside the Switch: a register made inside a Case would only load under that code
+    results = [(st.at(r, s), codes) for r, codes in results]
     v = Signal(signed(fmt.width), name=f"{name}_v")
-    with m.Switch(sel):
+    with m.Switch(sel_at(s)):
         for r, codes in results:
             with m.Case(*codes):
-                m.d.comb += v.eq(st.at(r, s))
+                m.d.comb += v.eq(r)
         if table.size < (1 << len(sel)):
             with m.Default():
                 m.d.comb += v.eq(0)
     st.put(v, s)
-    valid = (sel < table.size) if table.size < (1 << len(sel)) else None
+    valid = (lambda at: sel_at(at) < table.size) if table.size < (1 << len(sel)) else None
     y = _finish(m, st, table, fmt, ops, v, s, stages, valid)
     out = Signal(signed(fmt.width), name=f"{name}_y")
     m.d.comb += out.eq(y)

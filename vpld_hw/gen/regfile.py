@@ -46,6 +46,9 @@ class RegisterFile(wiring.Component):
                 # write or commit: adapters hold reads until it falls, so no
                 # read ever returns a stale output
                 "settling": Out(1),
+                # a folded core only (no port otherwise: unfolded Verilog unchanged):
+                # high in the clock of an IN write or commit, it starts the sequence
+                **({"start": Out(1)} if a.hardware.fold else {}),
             }
         )
 
@@ -119,7 +122,7 @@ class RegisterFile(wiring.Component):
         with m.If(commit):
             m.d.sync += [live.eq(shadow), commits.eq(commits + 1)]
 
-        latency = hw.latency(a.n_layers)
+        latency = a.latency
         if latency:
             settle = Signal(range(latency + 1), name="settle")
             in_write = Signal()
@@ -129,6 +132,8 @@ class RegisterFile(wiring.Component):
             with m.Elif(settle != 0):
                 m.d.sync += settle.eq(settle - 1)
             m.d.comb += self.settling.eq(settle != 0)
+            if hw.fold:
+                m.d.comb += self.start.eq(commit | in_write)
         return m
 
 

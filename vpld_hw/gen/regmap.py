@@ -154,7 +154,9 @@ class RegMap:
             "qformat": hw.qformat,
             "pipeline": hw.pipeline,
             "fe_stages": hw.fe_stages,
-            "latency": hw.latency(a.n_layers),
+            "fold": hw.fold,
+            "latency": a.latency,
+            "clocks_per_vector": a.clocks_per_vector,
             "windows": {
                 "in": {"base": self.in_base, "words": self.in_words},
                 "out": {"base": self.out_base, "words": self.out_words},
@@ -273,7 +275,7 @@ def build(arch: Architecture, bus: str = "axi", *, uart: dict | None = None) -> 
         return _build_pio(arch)
     hw = arch.hardware
     fmt = 0 if not hw.fixed else (1 << 16) | (hw.int_bits << 8) | hw.frac_bits
-    latency = hw.latency(arch.n_layers)
+    latency = arch.latency
     regs = [
         Register("MAGIC", 0x00, 32, "ro", MAGIC, "id", "0x56504C44, ASCII 'VPLD'"),
         Register("VERSION", 0x04, 32, "ro", VERSION[0] << 16 | VERSION[1], "id", "register map version major<<16 | minor"),

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from amaranth.hdl import Const, Module
+from amaranth.hdl import Const, Module, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -41,7 +41,8 @@ class EHW(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         rm = self.regmap
-        core = m.submodules.core = Core(rm.arch, fault=self.fault)
+        core = m.submodules.core = core_of(rm.arch, fault=self.fault)
+        folded = bool(rm.arch.hardware.fold)
         if rm.bus == "pio":
             regs = m.submodules.pio = PioRegisters(rm)
             m.d.comb += [
@@ -52,9 +53,15 @@ class EHW(wiring.Component):
                 self.pio_y.eq(core.y),
                 self.pio_id.eq(Const(rm.arch.hw_hash32, 32)),
             ]
+            if folded:  # no write strobe on a PIO: a sequence starts when the inputs change or on commit
+                last = Signal.like(self.pio_x, name="pio_x_last")
+                m.d.sync += last.eq(self.pio_x)
+                m.d.comb += core.start.eq(regs.commit | (self.pio_x != last))
             return m
         regs = m.submodules.regs = RegisterFile(rm)
         m.d.comb += [core.cbs.eq(regs.cbs), core.x.eq(regs.x), regs.y.eq(core.y)]
+        if folded:
+            m.d.comb += core.start.eq(regs.start)
         if rm.bus == "uart":
             from .uart import UartBridge
 
@@ -121,7 +128,8 @@ class MultiBusEHW(wiring.Component):
 
 class ProbedCore(wiring.Component):
     """The bare core with its live CBS as a port and every FAB's mux and FE
-    outputs on ``probe``: what the bulk harness and the checker's trace drive."""
+    outputs on ``probe``: what the bulk harness and the checker's trace drive
+    (a folded core also has its ``start``)."""
 
     def __init__(self, arch: Architecture, *, fault: Fault | None = None):
         self.arch, self.fault = arch, fault
@@ -129,13 +137,25 @@ class ProbedCore(wiring.Component):
         super().__init__({
             "cbs": In(arch.cbs_bits), "x": In(arch.inputs * w), "y": Out(arch.outputs * w),
             "probe": Out(arch.n_fabs * (arch.muxes + 1) * w),
+            **({"start": In(1)} if arch.hardware.fold else {}),
         })
 
     def elaborate(self, platform):
         m = Module()
-        core = m.submodules.core = Core(self.arch, fault=self.fault, probe=True)
+        core = m.submodules.core = core_of(self.arch, fault=self.fault, probe=True)
         m.d.comb += [core.cbs.eq(self.cbs), core.x.eq(self.x), self.y.eq(core.y), self.probe.eq(core.probe)]
+        if self.arch.hardware.fold:
+            m.d.comb += core.start.eq(self.start)
         return m
+
+
+def core_of(arch: Architecture, *, fault: Fault | None = None, probe: bool = False) -> wiring.Component:
+    """The reconfigurable core ``[hardware]`` asks for: folded (``start`` port) or not."""
+    if arch.hardware.fold:
+        from .fold import FoldedCore
+
+        return FoldedCore(arch, fault=fault, probe=probe)
+    return Core(arch, fault=fault, probe=probe)
 
 
 def elaborate(arch: Architecture, bus: str = "axi") -> EHW:

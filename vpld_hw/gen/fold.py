@@ -1,0 +1,179 @@
+"""The folded (time-multiplexed) core: ``[hardware] fold = N`` physical FABs evaluate
+every FAB of the VPLD, N per clock, layer after layer.
+
+Same ports and contract as :class:`vpld_hw.gen.core.Core` plus ``start``: a
+``start`` pulse in clock c (the register file's IN write or commit, whose new
+inputs / live CBS appear in clock c + 1) runs one *sequence*; from clock
+c + 1 + LATENCY the outputs answer the inputs and CBS of clock c + 1 and hold
+until the next ``start``. LATENCY is :meth:`vpld_hw.arch.Hardware.latency`, so the
+register file's read hold, the LATENCY register, the driver's waits and the
+timing model need nothing else. A ``start`` during a sequence restarts it.
+
+The sequence is a static schedule (:func:`schedule`): layer ``l`` takes
+``ceil(FABs / N)`` clocks, physical FAB ``p`` computing the layer's FAB
+``g * N + p`` in its clock ``g``; with ``fe_stages = S`` the FE's pipeline then
+drains S clocks before the next layer reads (the FE code travels down the FE's
+pipeline with its operands). Every FAB's output lands in a register (the
+*store*), which the next layer's multiplexers read; the last layer's registers
+are the outputs. Each clock, the physical FABs' configuration (mux fields
+widened to the widest layer's, the FE field) is selected out of the live CBS
+by the step counter, and their signal vector is the layer's input vector
+padded with zeros, so an out-of-range code reads 0 exactly as in the unfolded
+core (vpld_hw.cbs).
+
+The live CBS stays the register file's flip-flops (double buffering and commit
+unchanged): the FE arithmetic is what the fold saves, and the per-step
+selection out of the CBS costs about what a block-RAM copy of it would need to
+be filled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from ..arch import Architecture
+from .core import FAB
+from .faults import Fault
+
+__all__ = ["FoldedCore", "Step", "schedule"]
+
+
+@dataclass(frozen=True)
+class Step:
+    """What clock ``k`` of a sequence does: the physical FABs take layer ``layer``'s FABs
+    ``fabs`` (one per physical FAB, ``None`` idle); ``writes``: the store entries
+    ``(layer, fab, physical FAB)`` that take an FE result at the end of the clock."""
+
+    layer: int | None
+    fabs: tuple[int | None, ...]
+    writes: tuple[tuple[int, int, int], ...]
+
+
+def schedule(arch: Architecture) -> tuple[Step, ...]:
+    """The folded core's sequence, one :class:`Step` per clock (LATENCY clocks)."""
+    hw = arch.hardware
+    n, s = hw.fold, hw.fe_stages
+    issues: list[tuple[int, tuple[int | None, ...]] | None] = []
+    for l, (fabs, steps) in enumerate(zip(arch.layers, hw.steps(arch.layers))):
+        for g in range(steps):
+            issues.append((l, tuple(g * n + p if g * n + p < fabs else None for p in range(n))))
+        issues.extend([None] * s)  # the FE pipeline drains before the next layer reads
+    assert len(issues) == arch.latency
+    out = []
+    for k, issue in enumerate(issues):
+        done = issues[k - s] if k >= s else None
+        writes = () if done is None else tuple((done[0], i, p) for p, i in enumerate(done[1]) if i is not None)
+        out.append(Step(None if issue is None else issue[0], () if issue is None else issue[1], writes))
+    return tuple(out)
+
+
+class FoldedCore(wiring.Component):
+    """``x``, ``cbs`` (live, packed), ``start`` -> ``y`` over LATENCY clocks (see the module)."""
+
+    def __init__(self, arch: Architecture, *, fault: Fault | None = None, probe: bool = False):
+        assert arch.hardware.fold, "a folded core needs [hardware] fold"
+        self.arch = arch
+        self.fault = None if fault is None else fault.check(arch)
+        w = arch.hardware.word_bits
+        sig = {"x": In(arch.inputs * w), "cbs": In(arch.cbs_bits), "start": In(1), "y": Out(arch.outputs * w)}
+        if probe:  # per FAB in flat order: mux outputs then FE output, as Core's (held from the FAB's clock)
+            sig["probe"] = Out(arch.n_fabs * (arch.muxes + 1) * w)
+        super().__init__(sig)
+
+    def _cfg(self, cbs: Value, l: int, i: int) -> Value:
+        """FAB ``i`` of layer ``l``'s fields, mux fields widened to the physical FAB's."""
+        arch, f = self.arch, self.fault
+        k, mb, wide = arch.muxes, arch.mux_bits[l], max(arch.mux_bits)
+        base = int(arch.field_offsets[arch.layer_start[l] + i][0])
+        parts = []
+        for j in range(k):
+            sel = cbs[base + j * mb : base + (j + 1) * mb]
+            if f is not None and f.kind == "mux-off-by-one" and (f.layer, f.fab, f.mux) == (l, i, j):
+                sel = (sel + 1)[:mb]
+            parts.append(Cat(sel, Const(0, wide - mb)) if wide > mb else sel)
+        fe = cbs[base + k * mb : base + k * mb + arch.fe_bits]
+        if f is not None and f.kind == "fe-swap" and (f.layer, f.fab) == (l, i):
+            fe = Mux(fe == f.a, f.b, Mux(fe == f.b, f.a, fe))[: arch.fe_bits]
+        return Cat(*parts, fe)
+
+    def elaborate(self, platform):
+        m = Module()
+        arch, hw = self.arch, self.arch.hardware
+        w, n = hw.word_bits, hw.fold
+        steps = schedule(arch)
+        lat = len(steps)
+        probe = "probe" in self.signature.members
+        cbs: Value = self.cbs
+        if self.fault is not None and self.fault.kind == "cbs-stuck0":
+            b = self.fault.bit
+            cbs = Cat(self.cbs[:b], Const(0, 1), self.cbs[b + 1 :])
+
+        # the step counter: LATENCY = idle; a start begins clock 0 of a sequence next clock
+        step = Signal(range(lat + 1), init=lat, name="step")
+        with m.If(self.start):
+            m.d.sync += step.eq(0)
+        with m.Elif(step != lat):
+            m.d.sync += step.eq(step + 1)
+
+        store = [[Signal(w, name=f"l{l + 1}_f{i}") for i in range(fabs)] for l, fabs in enumerate(arch.layers)]
+
+        def passed_on(l: int) -> list[Value]:
+            """What layer ``l`` passes on (the wrong-fab fault rewires one entry)."""
+            out: list[Value] = list(store[l])
+            f = self.fault
+            if f is not None and f.kind == "wrong-fab" and f.layer == l:
+                out[f.fab] = store[l][(f.fab + 1) % len(out)]
+            return out
+
+        wide_q = max(arch.layer_inputs)
+        sources = [self.x] + [Cat(*passed_on(l)) for l in range(arch.n_layers - 1)]
+        fabs = []
+        for p in range(n):
+            fab = FAB(arch, None, probe=probe)
+            m.submodules[f"fab{p}"] = fab
+            fabs.append(fab)
+        # per clock of the sequence: the layer's signals and each physical FAB's fields
+        with m.Switch(step):
+            for k, st in enumerate(steps):
+                if st.layer is None:
+                    continue
+                with m.Case(k):
+                    q = arch.layer_inputs[st.layer]
+                    src = sources[st.layer]
+                    for p, i in enumerate(st.fabs):
+                        m.d.comb += fabs[p].src.eq(Cat(src, Const(0, (wide_q - q) * w)) if wide_q > q else src)
+                        if i is not None:
+                            m.d.comb += fabs[p].cfg.eq(self._cfg(cbs, st.layer, i))
+        # the FE results into the store, FE-stages clocks after their FAB's clock
+        with m.Switch(step):
+            for k, st in enumerate(steps):
+                if st.writes:
+                    with m.Case(k):
+                        for l, i, p in st.writes:
+                            m.d.sync += store[l][i].eq(fabs[p].y)
+        m.d.comb += self.y.eq(Cat(*passed_on(arch.n_layers - 1)))
+
+        if probe:
+            # each FAB's mux outputs held from its clock, its FE output the store entry
+            k1 = arch.muxes + 1
+            mux_regs = [[Signal(arch.muxes * w, name=f"probe_l{l + 1}_f{i}") for i in range(f)]
+                        for l, f in enumerate(arch.layers)]
+            with m.Switch(step):
+                for k, st in enumerate(steps):
+                    if st.layer is None:
+                        continue
+                    with m.Case(k):
+                        for p, i in enumerate(st.fabs):
+                            if i is not None:
+                                m.d.sync += mux_regs[st.layer][i].eq(fabs[p].probe[: arch.muxes * w])
+            flat = []
+            for l, f in enumerate(arch.layers):
+                for i in range(f):
+                    flat += [mux_regs[l][i], store[l][i]]
+            assert len(Cat(*flat)) == arch.n_fabs * k1 * w
+            m.d.comb += self.probe.eq(Cat(*flat))
+        return m
