@@ -307,8 +307,23 @@ def test_frozen_export_of_a_folded_architecture_proven():
     assert rep["proven"], rep
 
 
+@pytest.mark.parametrize("bus", ["pio", pytest.param("axi", marks=pytest.mark.slow),
+                                 pytest.param("avalon", marks=pytest.mark.slow)])
+def test_folded_bus_top_proven_end_to_end_and_a_mutant_refuted(bus):
+    """The bus top with its folded core inside against the reference (the start pulse comes from the
+    top's own IN writes, commit or PIO input change), over the driver's sequence; a wrong-fab mutant
+    fails it."""
+    from vpld_hw.formal.prove import prove
+
+    arch = _arch(2)
+    rep = prove(arch, core=False, buses=[bus], bus_mode="end-to-end", cache=False)
+    assert rep["proven"], rep
+    bad = prove(arch, core=False, buses=[bus], bus_mode="end-to-end", cache=False, fault=MUTANTS[3])
+    assert not bad["proven"] and bad["proofs"][0]["status"] == "counterexample"
+
+
 @pytest.mark.parametrize("kwargs, field", [({"core": True}, "hardware.fold"),
-                                           ({"core": False, "buses": ["axi"]}, "--bus")])
+                                           ({"core": False, "buses": ["axi"]}, "--bus-mode")])
 def test_prove_refuses_what_it_cannot_claim(kwargs, field):
     from vpld_hw.formal.prove import prove
 

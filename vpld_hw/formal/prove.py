@@ -974,10 +974,12 @@ def prove(
             field="hardware.fold", value=arch.hardware.fold,
             expected="a digital architecture for the folded core's proof, or --no-core",
         )
-    if arch.hardware.fold and buses:
+    if arch.hardware.fold and buses and bus_mode != "end-to-end":
         raise VpldError(
-            "the bus-top claims watch an unfolded core's ports (a folded core also has its start pulse)",
-            field="--bus", value=list(buses), expected="no --bus for a folded architecture (the core and --freeze)",
+            "the transparent bus-top claims watch an unfolded core's ports (a folded core also has its start pulse)",
+            field="--bus-mode", value=bus_mode,
+            expected="end-to-end for the bus tops of a folded architecture (the top with its folded core against "
+                     "the reference)",
         )
     t0 = time.perf_counter()
     pr = _Prover(arch, fault=fault, timeout=timeout, fab_timeout=fab_timeout, cache=cache, progress=progress,
