@@ -36,9 +36,12 @@ def test_option_latency_and_hashes():
         assert a.summary()["hardware"]["latency"] == a.n_layers * (1 + n)
         assert a.hash == base.hash  # the VPLD's function (and its CBS files) are unchanged
         assert (a.hw_hash == base.hw_hash) == (n == 0)  # the EHW's identity is not
-    # absent when 0: every existing design keeps its hw_hash (and ARCH_HASH register)
-    shipped = resolve("nav2wd-oa-f")
-    assert "fe_stages" not in shipped.hardware.canonical() and shipped.hardware.fe_stages == 0
+    # absent when 0: every design without it keeps its hw_hash (and ARCH_HASH register)
+    assert "fe_stages" not in base.hardware.canonical()
+    # the shipped fixed-point architectures ship with the deepest FE pipeline (and a fold, issue 20)
+    for name in ("nav2wd-oa-f", "melanoma-f-16-3"):
+        a = resolve(name)
+        assert a.hardware.fe_stages == fe_stages_max(a.table) and a.hardware.canonical()["fe_stages"] > 0
 
 
 @pytest.mark.parametrize("hw, match", [
@@ -155,15 +158,24 @@ def test_generated_files_report_the_latency(tmp_path):
     assert f"_ID_LATENCY 0x{lat:08X}u" in header
 
 
-def test_shipped_verilog_unchanged_without_the_option():
-    """The generator changes nothing for a design without fe_stages: the Verilog the shipped
-    P&R table was measured on is still what it generates."""
+def test_shipped_figures_are_of_the_verilog_generated_now():
+    """The P&R / estimate rows shipped in vpld_hw/data/pnr_measured.json for the fixed-point
+    architectures (and hexapod-5-5's) were measured on exactly the Verilog the generator makes now
+    from the shipped [hardware] settings: the fit check's shipped figures are the current design's."""
     from vpld_hw.gen import fit, pnr
 
-    for name, bus in (("nav2wd-oa-f", "axi"), ("melanoma-f-16-3", "pio")):
-        d = pnr.design(resolve(name), bus)
-        row = fit.shipped(d)
-        assert row is not None and row["verilog_sha256"] == d.sha256, (name, bus)
+    from importlib import resources
+
+    rows = json.loads(resources.files("vpld_hw.data").joinpath(fit.SHIPPED).read_text())["rows"]
+    names = {"nav2wd-lf-f", "nav2wd-oa-f", "nav2wd-oalf-f", "melanoma-f-16-3", "charrec-f-52-78", "hexapod-5-5"}
+    seen = 0
+    for row in rows:
+        if row["arch"] not in names or row["variant"] == "frozen":
+            continue
+        d = pnr.design(resolve(row["arch"]), row["variant"])
+        assert row["verilog_sha256"] == d.sha256, (row["arch"], row["variant"])
+        seen += 1
+    assert seen >= 8
 
 
 def test_cosim_check_through_the_bus_and_the_latency_register():

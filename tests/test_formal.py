@@ -198,10 +198,16 @@ def test_bus_top_with_a_wrong_read_path_is_refuted(tiny, monkeypatch):
 # ----------------------------------------------------------------------------- fixed point
 
 
+def _lf_unfolded() -> Architecture:
+    """nav2wd-lf-f without its shipped fold and FE pipeline: the fixed-point prover's unfolded core
+    (the shipped folded one is sampled, tests/test_fold.py)."""
+    return _piped(resolve("nav2wd-lf-f"), "layer")
+
+
 def test_fixed_point_fe_function_proven():
     """One FE function of a fixed-point core, (A+B)*(C-D) clamped, on every distinct FAB module: every
     mux selection, every layer input (16-bit Q4.11 codes)."""
-    arch = resolve("nav2wd-lf-f")
+    arch = _lf_unfolded()
     rep = prove(arch, codes=[0], cache=False)
     (p,) = rep["proofs"]
     assert p["proven"], p
@@ -211,7 +217,7 @@ def test_fixed_point_fe_function_proven():
 
 
 def test_fixed_point_fe_swap_is_refuted():
-    arch = resolve("nav2wd-lf-f")
+    arch = _lf_unfolded()
     rep = prove(arch, codes=[1], fault=Fault("fe-swap", layer=0, fab=3, a=1, b=2), cache=False)
     (p,) = rep["proofs"]
     assert p["status"] == "counterexample"
@@ -316,7 +322,7 @@ def test_end_to_end_bus_proof(hex55):
 
 @pytest.mark.slow
 def test_whole_fixed_point_core_proven():
-    rep = prove(resolve("nav2wd-lf-f"))
+    rep = prove(_lf_unfolded())
     (p,) = rep["proofs"]
     assert p["status"] in ("proven", "timeout"), p  # never a counterexample
     assert any(q["what"] == "wiring" and q["status"] == "proven" for q in p["parts"])
@@ -326,6 +332,6 @@ def test_whole_fixed_point_core_proven():
 @pytest.mark.parametrize("fault", [Fault("wrong-fab", layer=0, fab=3), Fault("cbs-stuck0", bit=5)],
                          ids=lambda f: f.kind)
 def test_fixed_point_wiring_mutants_refuted(fault):
-    arch = resolve("nav2wd-lf-f")
+    arch = _lf_unfolded()
     rep = prove(arch, fault=fault, fab_timeout=30)
     assert rep["proofs"][0]["status"] == "counterexample", rep["proofs"]
