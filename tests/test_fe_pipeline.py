@@ -15,7 +15,7 @@ import pytest
 from vpld_hw.arch import Architecture, resolve
 from vpld_hw.cbs import CBS
 from vpld_hw.errors import VpldError
-from vpld_hw.fe import fe_stages_max, get_table, multiplier_slots
+from vpld_hw.fe import fe_stages_max, fe_stages_operands, get_table, multiplier_slots
 from vpld_hw.fixed import FixedVPLD
 
 
@@ -26,8 +26,10 @@ def _arch(stages: int, table: str = "arith21-clamp2", layers=(3, 2)) -> Architec
 def test_option_latency_and_hashes():
     slots = multiplier_slots(get_table("arith21-clamp2"))
     assert slots == 3  # arith21's most multiply-hungry function has three distinct products
-    assert fe_stages_max(get_table("arith21-clamp2")) == slots + 2  # + value, + operands
-    assert fe_stages_max(get_table("arith21-sigmoid")) == slots + 3  # + inside the sigmoid
+    assert fe_stages_operands(get_table("arith21-clamp2")) == slots + 2  # + value, + operands
+    assert fe_stages_operands(get_table("arith21-sigmoid")) == slots + 3  # + inside the sigmoid
+    for t in ("arith21-clamp2", "arith21-sigmoid"):  # + each multiplier's operands
+        assert fe_stages_max(get_table(t)) == fe_stages_operands(get_table(t)) + slots
     base = _arch(0)
     for n in range(slots + 3):
         a = _arch(n)
@@ -45,11 +47,11 @@ def test_option_latency_and_hashes():
 
 
 @pytest.mark.parametrize("hw, match", [
-    ({"qformat": "Q4.11", "fe_stages": 6}, r"hardware\.fe_stages = 6: expected an integer 0\.\.5"),
+    ({"qformat": "Q4.11", "fe_stages": 9}, r"hardware\.fe_stages = 9: expected an integer 0\.\.8"),
     ({"qformat": "Q4.11", "fe_stages": -1}, r"hardware\.fe_stages = -1"),
     ({"qformat": "Q4.11", "fe_stages": "2"}, r"hardware\.fe_stages = '?2'?"),
     ({"qformat": "Q4.11", "fe_stages": True}, r"hardware\.fe_stages = True"),
-    ({"qformat": "Q4.11", "fe_stages": 7, "table": "arith21-sigmoid"}, r"hardware\.fe_stages = 7: expected an integer 0\.\.6"),
+    ({"qformat": "Q4.11", "fe_stages": 10, "table": "arith21-sigmoid"}, r"hardware\.fe_stages = 10: expected an integer 0\.\.9"),
     ({"qformat": "Q4.11", "fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
 ])
 def test_option_bad_values(hw, match):
@@ -111,7 +113,9 @@ def _inputs(arch: Architecture, rng, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("table, stages", [("arith21-clamp2", 1), ("arith21-clamp2", 3), ("arith21-clamp2", 5),
-                                           ("arith21-sigmoid", 5), ("arith21-sigmoid", 6), ("arith21-relu", 2)])
+                                           ("arith21-clamp2", 6), ("arith21-clamp2", 8), ("arith21-sigmoid", 5),
+                                           ("arith21-sigmoid", 6), ("arith21-sigmoid", 9), ("arith21-relu", 2),
+                                           ("arith21-relu", 8)])
 def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     """Bit-identical to FixedVPLD, one vector per clock, read LATENCY clocks after it went in; one
     clock earlier the outputs belong to the previous vector: the pipeline is as deep as reported."""
@@ -126,10 +130,11 @@ def test_streamed_core_equals_soft_model_at_exactly_its_latency(table, stages):
     got = _stream(Core(arch), arch, cfgs, x, lat)
     assert got.shape == want.shape and (got == want).all()
     early = _stream(Core(arch), arch, cfgs, x, lat - 1)
-    assert (early != want).any(axis=2).mean() > 0.5
+    # one clock early most vectors read the previous vector's outputs (ReLU: often 0 for both)
+    assert (early != want).any(axis=2).mean() > (0.25 if table.endswith("relu") else 0.5)
 
 
-@pytest.mark.parametrize("stages", [2, 5, 6])
+@pytest.mark.parametrize("stages", [2, 5, 6, 7, 9])
 def test_frozen_core_has_the_same_pipeline(stages):
     from vpld_hw.gen.top import FrozenEHW
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vpld_hw.arch import resolve
+from vpld_hw.arch import resolve, shipped
 from vpld_hw.cbs import CBS, random_configs
 from vpld_hw.gen import fit, pnr
 from vpld_hw.gen.ports import ports
@@ -181,6 +181,24 @@ def test_gen_platform_uses_the_shipped_measurement(cli, tmp_path, fresh_cache):
     assert not list(fresh_cache.glob("fit/*.json"))  # no Yosys run
     other = pnr.Design(d.arch, d.variant, d.module, d.verilog + "// changed\n")
     assert fit.shipped(other) is None
+
+
+FIXED = ("nav2wd-lf-f", "nav2wd-oa-f", "nav2wd-oalf-f", "melanoma-f-16-3", "charrec-f-52-78")
+
+
+@pytest.mark.parametrize("name", sorted(shipped()))
+def test_every_shipped_architecture_passes_the_strict_fit_check(name, fresh_cache):
+    """Issue 20: every shipped architecture, with the [hardware] settings it ships with, fits the
+    DE10-Nano behind AXI (the `gen --platform de10-nano` default) and nothing fails timing, from the
+    figures shipped in vpld_hw/data/pnr_measured.json alone (an empty cache: no Yosys, no nextpnr). The
+    fixed-point ones (folded, pipelined FEs) also have a routed pass at 50 MHz."""
+    rep = fit.check(resolve(name), "axi", estimate="cached")
+    assert not rep.problems, [(f.what, f.verdict, f.text) for f in rep.problems]
+    alms = next(f for f in rep.findings if f.what == "ALMs")
+    assert alms.verdict == "fits" and "measured on this Verilog when shipped" in alms.rung, alms
+    timing = next(f for f in rep.findings if f.what == "timing")
+    if name in FIXED:
+        assert timing.verdict == "met" and "measured on this Verilog when shipped" in timing.rung, timing
 
 
 @pytest.mark.slow

@@ -33,7 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import VpldError, unknown_key
-from .fe import FETable, fe_stages_max, get_table, multiplier_slots, table_from_spec
+from .fe import FETable, fe_stages_max, fe_stages_operands, get_table, multiplier_slots, table_from_spec
 
 __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 
@@ -221,8 +221,8 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             value=stages,
             expected=f"an integer 0..{top} (FE table {table.name!r} has {slots} shared multipliers; "
             f"{slots + 1} also registers the value before the output function"
-            + (f", {slots + 2} also the sigmoid's ROM outputs" if top > slots + 2 else "")
-            + f", {top} also the FE's operands)",
+            + (f", {slots + 2} also the sigmoid's ROM outputs" if table.output == "sigmoid" else "")
+            + f", {fe_stages_operands(table)} also the FE's operands, up to {top} also each multiplier's operands)",
         )
     if stages and pipeline != "layer":
         raise VpldError(

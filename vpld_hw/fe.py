@@ -31,6 +31,7 @@ __all__ = [
     "builtin_tables",
     "expr_key",
     "fe_stages_max",
+    "fe_stages_operands",
     "get_table",
     "multiplier_slots",
     "parse",
@@ -198,11 +199,18 @@ def products(expr: Expr) -> list:
     return out
 
 
-def fe_stages_max(table: "FETable") -> int:
-    """The deepest ``[hardware] fe_stages`` of a fixed-point FE of ``table``: one stage per shared
-    multiplier, one for the value before the output function, one inside a sigmoid output
-    function, and last one for the FE's operands (the FAB's multiplexer outputs)."""
+def fe_stages_operands(table: "FETable") -> int:
+    """The ``[hardware] fe_stages`` from which the FE's operands (the FAB's multiplexer outputs) are
+    registered: one stage per shared multiplier, one for the value before the output function, one
+    inside a sigmoid output function, then the operands."""
     return multiplier_slots(table) + 1 + (1 if table.output == "sigmoid" else 0) + 1
+
+
+def fe_stages_max(table: "FETable") -> int:
+    """The deepest ``[hardware] fe_stages`` of a fixed-point FE of ``table``: past
+    :func:`fe_stages_operands`, each further stage registers the operands of one more shared
+    multiplier (slot 0 first), between its operand multiplexers and the multiplier."""
+    return fe_stages_operands(table) + multiplier_slots(table)
 
 
 def multiplier_slots(table: "FETable") -> int:

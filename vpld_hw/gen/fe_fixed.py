@@ -34,7 +34,7 @@ from amaranth.hdl import Const, Module, Mux, Signal, Value, signed, unsigned
 
 from ..arch import Hardware
 from ..errors import VpldError
-from ..fe import FETable, fe_stages_max, multiplier_slots, products
+from ..fe import FETable, fe_stages_operands, multiplier_slots, products
 from ..fixed import FixedFormat, Ops, check_table, eval_expr, expr_key, output_function
 
 __all__ = ["MultiplierBinding", "fixed_fe", "fixed_fe_const", "multiplier_binding", "shared_multipliers"]
@@ -388,7 +388,7 @@ class _Stages:
 def _staged_operands(st: _Stages, table: FETable, args: list, stages: int) -> list:
     """The FE's operands (the FAB's multiplexer outputs) at stage 0, or registered (stage 1) at
     the deepest setting, :func:`vpld_hw.fe.fe_stages_max`."""
-    if stages < fe_stages_max(table):
+    if stages < fe_stages_operands(table):
         return [st.put(a, 0) for a in args]
     return [st.put(st.register(a, f"op{i}"), 1) for i, a in enumerate(args)]
 
@@ -462,6 +462,9 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
             sig = Signal(signed(fmt.width), name=f"{name}_mul{j}{p}")
             _select(m, sel_at(s), sig, [(st.at(v, s), codes) for v, codes in groups])
             port_sigs.append(st.put(sig, s))
+        if j < stages - fe_stages_operands(table):  # the multiplier's operands registered too
+            port_sigs = [st.put(st.register(v, f"mul{j}{p}q"), s + 1) for p, v in zip("ab", port_sigs)]
+            s += 1
         prod = eval_expr(("mul", ("var", 0), ("var", 1)), port_sigs, fmt, ops)
         if j < stages:
             prod, s = st.register(prod, f"mul{j}q"), s + 1
@@ -508,7 +511,11 @@ def _fixed_fe_const_staged(m: Module, table: FETable, fmt: FixedFormat, args: li
         elif e[0] == "const":
             v = st.put(eval_expr(e, args, fmt, ops), None)
         else:
-            v, s = _node(st, e[0], [go(a) for a in e[1:]], fmt, ops)
+            ins = [go(a) for a in e[1:]]
+            if e[0] == "mul" and slot[k] < stages - fe_stages_operands(table):  # operands registered
+                s = st.level(ins)
+                ins = [st.put(st.register(st.at(x, s), f"mul{slot[k]}{p}q"), s + 1) for p, x in zip("ab", ins)]
+            v, s = _node(st, e[0], ins, fmt, ops)
             if e[0] == "mul" and slot[k] < stages:
                 v, s = st.register(v, f"mul{slot[k]}q"), s + 1
             st.put(v, s)
