@@ -41,12 +41,12 @@ def test_option_latency_and_hashes():
     for fold, steps in ((1, (3, 4, 2)), (2, (2, 2, 1)), (3, (1, 2, 1)), (4, (1, 1, 1))):
         a = _arch(fold)
         assert a.hardware.steps(a.layers) == steps
-        assert a.latency == sum(steps) == a.clocks_per_vector  # one vector at a time
+        assert a.latency == 1 + sum(steps) == a.clocks_per_vector  # a fetch clock, then the steps; one vector at a time
         assert a.summary()["hardware"]["fold"] == fold and a.summary()["hardware"]["latency"] == a.latency
         assert a.hash == base.hash and a.hw_hash != base.hw_hash  # same function and CBS files, another EHW
     # the FE pipeline drains before the next layer reads: S more clocks per layer
     f = _arch(2, "arith21-clamp2", stages=3)
-    assert f.latency == (2 + 3) + (2 + 3) + (1 + 3)
+    assert f.latency == 1 + (2 + 3) + (2 + 3) + (1 + 3)
     # unfolded: one vector per clock, and the option absent from the identity when 0
     assert base.clocks_per_vector == 1 and "fold" not in base.hardware.canonical()
 
@@ -183,7 +183,7 @@ def test_generated_files_report_latency_and_fold(tmp_path):
     arch = _arch(2, "arith21-clamp2", stages=2)
     generate(arch, tmp_path / "g", bus="axi")
     rm = json.loads((tmp_path / "g" / "regmap.json").read_text())
-    assert rm["latency"] == arch.latency == (2 + 2) + (2 + 2) + (1 + 2) and rm["fold"] == 2 and rm["clocks_per_vector"] == arch.latency
+    assert rm["latency"] == arch.latency == 1 + (2 + 2) + (2 + 2) + (1 + 2) and rm["fold"] == 2 and rm["clocks_per_vector"] == arch.latency
     assert rm["hw_hash"] == arch.hw_hash
     reg = next(r for r in rm["registers"] if r["name"] == "LATENCY")
     assert reg["reset"] == arch.latency

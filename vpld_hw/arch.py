@@ -125,11 +125,12 @@ class Hardware:
         """Clocks from a new input or commit to the outputs that answer it. Unfolded: per
         layer its register (``pipeline = "layer"``) plus the FE's inner registers. Folded:
         per layer its steps, then the FE's inner registers drain before the next layer
-        reads the results (vpld_hw.gen.fold)."""
+        reads the results, after one clock that fetches the first configuration (vpld_hw.gen.fold)."""
         per_fe = (1 if self.pipeline == "layer" else 0) + self.fe_stages
         if not self.fold:
             return len(layers) * per_fe
-        return sum(s + self.fe_stages for s in self.steps(layers))
+        # one clock fetches the first step's configuration (the physical FABs' fields are registered)
+        return 1 + sum(s + self.fe_stages for s in self.steps(layers))
 
     def clocks_per_vector(self, layers: Sequence[int]) -> int:
         """Clocks between two input vectors at full rate: 1 for an unfolded core (a

@@ -9,7 +9,8 @@ until the next ``start``. LATENCY is :meth:`vpld_hw.arch.Hardware.latency`, so t
 register file's read hold, the LATENCY register, the driver's waits and the
 timing model need nothing else. A ``start`` during a sequence restarts it.
 
-The sequence is a static schedule (:func:`schedule`): layer ``l`` takes
+The sequence is a static schedule (:func:`schedule`): clock 0 fetches the first step's
+configuration (each physical FAB's fields are registered, selected one clock ahead), then layer ``l`` takes
 ``ceil(FABs / N)`` clocks, physical FAB ``p`` computing the layer's FAB
 ``g * N + p`` in its clock ``g``; with ``fe_stages = S`` the FE's pipeline then
 drains S clocks before the next layer reads (the FE code travels down the FE's
@@ -57,7 +58,7 @@ def schedule(arch: Architecture) -> tuple[Step, ...]:
     """The folded core's sequence, one :class:`Step` per clock (LATENCY clocks)."""
     hw = arch.hardware
     n, s = hw.fold, hw.fe_stages
-    issues: list[tuple[int, tuple[int | None, ...]] | None] = []
+    issues: list[tuple[int, tuple[int | None, ...]] | None] = [None]  # clock 0 fetches step 1's configuration
     for l, (fabs, steps) in enumerate(zip(arch.layers, hw.steps(arch.layers))):
         for g in range(steps):
             issues.append((l, tuple(g * n + p if g * n + p < fabs else None for p in range(n))))
@@ -136,18 +137,26 @@ class FoldedCore(wiring.Component):
             fab = FAB(arch, None, probe=probe)
             m.submodules[f"fab{p}"] = fab
             fabs.append(fab)
-        # per clock of the sequence: the layer's signals and each physical FAB's fields
+        # per clock of the sequence: the layer's signals, and each physical FAB's fields for the next
+        # clock into a register (the selection out of the whole CBS gets a clock of its own)
+        cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg") for p, f in enumerate(fabs)]
+        for f, c in zip(fabs, cfgs):
+            m.d.comb += f.cfg.eq(c)
         with m.Switch(step):
             for k, st in enumerate(steps):
-                if st.layer is None:
+                nxt = steps[k + 1] if k + 1 < len(steps) else None
+                if st.layer is None and (nxt is None or nxt.layer is None):
                     continue
                 with m.Case(k):
-                    q = arch.layer_inputs[st.layer]
-                    src = sources[st.layer]
-                    for p, i in enumerate(st.fabs):
-                        m.d.comb += fabs[p].src.eq(Cat(src, Const(0, (wide_q - q) * w)) if wide_q > q else src)
-                        if i is not None:
-                            m.d.comb += fabs[p].cfg.eq(self._cfg(cbs, st.layer, i))
+                    if st.layer is not None:
+                        q = arch.layer_inputs[st.layer]
+                        src = sources[st.layer]
+                        for p in range(n):
+                            m.d.comb += fabs[p].src.eq(Cat(src, Const(0, (wide_q - q) * w)) if wide_q > q else src)
+                    if nxt is not None and nxt.layer is not None:
+                        for p, i in enumerate(nxt.fabs):
+                            if i is not None:
+                                m.d.sync += cfgs[p].eq(self._cfg(cbs, nxt.layer, i))
         # the FE results into the store, FE-stages clocks after their FAB's clock
         with m.Switch(step):
             for k, st in enumerate(steps):
