@@ -85,36 +85,6 @@ def _generated_core(arch: Architecture, fault=None) -> str:
     return back.convert(core_of(arch, fault=fault), name=CORE, emit_src=False)
 
 
-def _start_hold(arch: Architecture, gold: str, gate: str) -> str:
-    """A folded core (``gate``, with ``start``) against the combinational reference (``gold``): a start
-    pulse in clock 0 with the configuration and input held from clock 0; the outputs compared in clock
-    LATENCY + 1, when the folded core's sequence has answered."""
-    w = arch.hardware.word_bits
-    cb, xb, yb = arch.cbs_bits, arch.inputs * w, arch.outputs * w
-    return "\n".join([
-        "module hold_check (",
-        "  input clk,",
-        f"  input [{cb - 1}:0] cbs_in,",
-        f"  input [{xb - 1}:0] x_in,",
-        f"  output [{yb - 1}:0] y_gold,",
-        f"  output [{yb - 1}:0] y_gate,",
-        "  output trigger",
-        ");",
-        "  reg [15:0] step = 0;",
-        "  always @(posedge clk) if (step != 16'hffff) step <= step + 16'd1;",
-        f"  reg [{cb - 1}:0] cbs_q;",
-        f"  reg [{xb - 1}:0] x_q;",
-        "  always @(posedge clk) if (step == 0) begin cbs_q <= cbs_in; x_q <= x_in; end",
-        f"  wire [{cb - 1}:0] cbs = step == 0 ? cbs_in : cbs_q;",
-        f"  wire [{xb - 1}:0] x = step == 0 ? x_in : x_q;",
-        f"  {gold} g (.cbs(cbs), .x(x), .y(y_gold));",
-        f"  {gate} t (.clk(clk), .rst(1'b0), .cbs(cbs), .x(x), .start(step == 0), .y(y_gate));",
-        f"  assign trigger = step == 16'd{arch.latency + 1} && y_gold != y_gate;",
-        "endmodule",
-        "",
-    ])
-
-
 def _comb(arch: Architecture) -> Architecture:
     """``arch`` with a combinational core (the same function): what the harnesses compare with."""
     if arch.hardware.pipeline == "combinational":
@@ -256,13 +226,16 @@ def _lit(value: int, width: int) -> str:
     return f"{width}'h{value:x}"
 
 
-def _hold(arch: Architecture, gold: str, gate: str, *, cbs: bool = True) -> str:
+def _hold(arch: Architecture, gold: str, gate: str, *, cbs: bool = True, start: bool = False) -> str:
     """A miter of two pipelined cores under inputs held from clock 0: outputs compared after LATENCY clocks
-    (``cbs=False``: neither design has a CBS port, e.g. a frozen export against a wrapper)."""
+    (``cbs=False``: neither design has a CBS port, e.g. a frozen export against a wrapper). ``start``: the
+    gate is a folded core and the gold the combinational reference; a start pulse in clock 0, the outputs
+    compared in clock LATENCY + 1, when the folded core's sequence has answered."""
     w = arch.hardware.word_bits
     cb, xb, yb = arch.cbs_bits, arch.inputs * w, arch.outputs * w
     lat = arch.latency
     c = ".cbs(cbs), " if cbs else ""
+    clk = ".clk(clk), .rst(1'b0), "
     return "\n".join([
         "module hold_check (",
         "  input clk,",
@@ -279,9 +252,9 @@ def _hold(arch: Architecture, gold: str, gate: str, *, cbs: bool = True) -> str:
         "  always @(posedge clk) if (step == 0) begin cbs_q <= cbs_in; x_q <= x_in; end",
         f"  wire [{cb - 1}:0] cbs = step == 0 ? cbs_in : cbs_q;",
         f"  wire [{xb - 1}:0] x = step == 0 ? x_in : x_q;",
-        f"  {gold} g (.clk(clk), .rst(1'b0), {c}.x(x), .y(y_gold));",
-        f"  {gate} t (.clk(clk), .rst(1'b0), {c}.x(x), .y(y_gate));",
-        f"  assign trigger = step == 16'd{lat} && y_gold != y_gate;",
+        f"  {gold} g ({'' if start else clk}{c}.x(x), .y(y_gold));",
+        f"  {gate} t ({clk}{c}.x(x), {'.start(step == 0), ' if start else ''}.y(y_gate));",
+        f"  assign trigger = step == 16'd{lat + 1 if start else lat} && y_gold != y_gate;",
         "endmodule",
         "",
     ])
@@ -490,7 +463,7 @@ class _Prover:
                           "core's registers", f"bounded: sat -seq {lat + 2} over the held-input harness, the "
                           "core's initial state free (init values removed), mapped to an AIG")
         files = {"gold.v": reference.core_verilog(_comb(arch), GOLD), "gate.v": self.gen,
-                 "hold.v": _start_hold(arch, GOLD, CORE)}
+                 "hold.v": _hold(arch, GOLD, CORE, start=True)}
         self.progress("core: folded core against the reference, one held sequence")
         lower = _lower("hold_check")
         script = [*_prep(list(files)), *lower[:2], "setattr -unset init w:t.*", *lower[2:],
