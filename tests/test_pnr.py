@@ -183,9 +183,10 @@ def test_gen_platform_uses_the_shipped_measurement(cli, tmp_path, fresh_cache):
     assert fit.shipped(other) is None
 
 
-# the fixed-point architectures whose shipped (folded, pipelined) AXI EHW has a routed pass at 50 MHz;
-# charrec-f-52-78's routing did not finish (43.6 MHz after placement, docs/ehw.md): issue 20 is open for it
-ROUTED_FIXED = ("nav2wd-lf-f", "nav2wd-oa-f", "nav2wd-oalf-f", "melanoma-f-16-3")
+# the fixed-point architectures whose shipped (folded, pipelined) AXI EHW has a routed pass at 50 MHz in
+# vpld_hw/data/pnr_measured.json; the others' routing is not measured yet (charrec-f-52-78: 43.6 MHz after
+# placement; nav2wd-oa-f, nav2wd-oalf-f: not finished / not run; docs/ehw.md): issue 20 is open for them
+ROUTED_FIXED = ("nav2wd-lf-f", "melanoma-f-16-3")
 
 
 @pytest.mark.parametrize("name", sorted(shipped()))
@@ -193,7 +194,7 @@ def test_every_shipped_architecture_passes_the_strict_fit_check(name, fresh_cach
     """Issue 20: every shipped architecture, with the [hardware] settings it ships with, fits the
     DE10-Nano behind AXI (the `gen --platform de10-nano` default) and nothing fails timing, from the
     figures shipped in vpld_hw/data/pnr_measured.json alone (an empty cache: no Yosys, no nextpnr).
-    The fixed-point ones (folded, pipelined FEs) but charrec-f-52-78 also have a routed pass at 50 MHz."""
+    The fixed-point ones (folded, pipelined FEs) in ROUTED_FIXED also have a routed pass at 50 MHz."""
     rep = fit.check(resolve(name), "axi", estimate="cached")
     assert not rep.problems, [(f.what, f.verdict, f.text) for f in rep.problems]
     alms = next(f for f in rep.findings if f.what == "ALMs")
