@@ -81,6 +81,17 @@ def test_pnr_frozen_core_json_bitstream_cache_and_timing_failure(cli, tmp_path, 
     assert code3 == 1 and r3["ok"] and r3["timing_met"] is False and r3["target_mhz"] == 2000.0
     assert r3["fmax_mhz"] < 2000 and "FAIL at 2000 MHz" in stdout3
 
+    # router2: a result of its own (not the router1 one from the cache), routed by router2
+    code4, _, err4 = cli("pnr", "hexapod-5-5", "--freeze", cbs, "--router", "router2", "--json", out)
+    r4 = json.loads(out.read_text())
+    assert r4["ok"] and r4["cached"] is False and r4["options"]["router"] == "router2", err4
+    assert code4 == (0 if r4["timing_met"] else 1)
+    log = (fresh_cache / "pnr" / r4["cache_key"][:2] / r4["cache_key"] / "nextpnr.log").read_text()
+    # router1 then only checks router2's routes: nothing left for it to route
+    assert "Running router2" in log and set(re.findall(r"Routing (\d+) arcs", log)) == {"0"}
+    assert r4["luts"] == r["luts"] and r4["ffs"] == r["ffs"]  # same netlist, routed differently
+    assert r["options"]["router"] == "router1"
+
 
 def test_harness_drives_and_captures_every_port():
     arch = resolve("example-8-5")
@@ -99,6 +110,8 @@ def test_harness_drives_and_captures_every_port():
 def test_bad_pnr_options(cli, tmp_path):
     code, _, err = cli("pnr", "hexapod-5-5", "--freq", "-3")
     assert code == 2 and "--freq" in err
+    code, _, err = cli("pnr", "hexapod-5-5", "--router", "router3")
+    assert code == 2 and "--router" in err and "router2" in err
     code, _, err = cli("pnr", "hexapod-5-5", "--bus", "frozen")
     assert code == 2 and "--bus = 'frozen'" in err
     code, _, err = cli("pnr", "hexapod-5-5", "--bus", "axi", "--bus", "pio", "--bitstream", tmp_path / "x.bit")

@@ -61,7 +61,7 @@ def cmd_pnr(args: argparse.Namespace) -> int:
         task = bar.add_task("starting", total=None)
         for bus in buses:
             r = pnr.place_and_route(arch, bus, frozen=frozen, target=args.target, freq_mhz=args.freq, seed=args.seed,
-                                    bitstream=bit, timeout=args.timeout, use_cache=not args.no_cache,
+                                    router=args.router, bitstream=bit, timeout=args.timeout, use_cache=not args.no_cache,
                                     progress=lambda m: bar.update(task, description=m))
             results.append(r)
     for r in results:
@@ -112,10 +112,11 @@ def _all(args: argparse.Namespace, json_out) -> int:
                     d, cached_only=args.cached_only, timeout=args.timeout, progress=say)
                 if args.cached_only:
                     r = pnr.cached(arch, v if frozen is None else "axi", frozen=frozen, target=args.target,
-                                   freq_mhz=args.freq, seed=args.seed, d=d)
+                                   freq_mhz=args.freq, seed=args.seed, d=d, router=args.router)
                 else:
                     r = pnr.place_and_route(arch, v if frozen is None else "axi", frozen=frozen, target=args.target,
-                                            freq_mhz=args.freq, seed=args.seed, timeout=args.timeout,
+                                            freq_mhz=args.freq, seed=args.seed, router=args.router,
+                                            timeout=args.timeout,
                                             use_cache=not args.no_cache, progress=say)
                 row = {"arch": name, "variant": v, "verilog_sha256": d.sha256, "estimate": _est_row(est),
                        "pnr": r}
@@ -188,7 +189,7 @@ def markdown_table(doc: dict) -> str:
 
 
 def add_commands(groups: dict, arch_help: str) -> None:
-    from ..gen.pnr import TARGETS
+    from ..gen.pnr import ROUTERS, TARGETS
     from ..gen.regmap import BUSES
 
     sub = groups["top"]
@@ -209,6 +210,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--target", choices=tuple(TARGETS), default="ecp5-85f", help="device (default ecp5-85f)")
     s.add_argument("--freq", type=_freq, help="clock to meet in MHz (default: the DE10-Nano's fabric clock, 50)")
     s.add_argument("--seed", type=seed, default=1, help="nextpnr's placement seed (default 1)")
+    s.add_argument("--router", choices=ROUTERS, default="router1",
+                   help="nextpnr's router (default router1, nextpnr's; router2 converges on large congested designs "
+                   "where router1 stalls)")
     s.add_argument("--timeout", type=_timeout, default=3600.0, help="seconds per design before giving up (default 3600)")
     s.add_argument("--json", metavar="OUT", help="write the result(s) as JSON")
     s.add_argument("--bitstream", metavar="OUT.bit", help="also write the ECP5 bitstream (yowasp-ecppack)")
