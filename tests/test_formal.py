@@ -24,7 +24,7 @@ from vpld_hw.arch import Architecture, Hardware, resolve, shipped
 from vpld_hw.cbs import CBS
 from vpld_hw.errors import VpldError
 from vpld_hw.formal import reference
-from vpld_hw.formal.prove import prove, write_counterexample
+from vpld_hw.formal.prove import PARTS_ABOVE, prove, write_counterexample
 from vpld_hw.formal.yosys import parse_wavejson
 from vpld_hw.gen.faults import KINDS, Fault
 
@@ -125,6 +125,57 @@ def test_every_fault_kind_is_covered():
 def test_every_mutant_is_refuted(hex55, fault):
     """A prover that also 'proves' a mutant proves nothing: each injected bug gives a counterexample."""
     _refuted(_piped(hex55, "combinational"), fault)
+
+
+def test_digital_core_proven_in_parts(hex55):
+    rep = prove(hex55, core_method="parts", cache=False)
+    (p,) = rep["proofs"]
+    assert rep["proven"] and p["status"] == "proven" and "in parts" in p["method"], rep
+    # one part per distinct FAB module (hexapod's five FABs of a layer are one module), then the wiring
+    assert [q["what"] for q in p["parts"]] == ["fab", "fab", "wiring"]
+    assert [q["fabs"] for q in p["parts"][:2]] == [list(range(5))] * 2
+    assert all(q["status"] == "proven" for q in p["parts"]) and "2^190" in p["scope"]
+
+
+@pytest.mark.parametrize("fault", FAULTS, ids=lambda f: f.kind)
+def test_every_mutant_is_refuted_in_parts(hex55, fault):
+    """In parts, a bug inside a FAB is refuted by that FAB's own part (the mutant FAB is a module of its
+    own), a bug in the wiring by the wiring part, as a replayable core configuration."""
+    rep = prove(hex55, fault=fault, core_method="parts", cache=False)
+    (p,) = rep["proofs"]
+    assert not rep["proven"] and p["status"] == "counterexample", rep
+    bad = [q for q in p.get("parts", []) if q["status"] not in ("proven", "unread")]
+    m = rep["first_mismatch"]
+    if fault.kind in ("fe-swap", "mux-off-by-one"):
+        assert [(q["what"], q["layer"], q["fabs"]) for q in bad] == [("fab", fault.layer + 1, [fault.fab])]
+        assert m["cbs"][0]["fab"] == fault.fab and m["reference"] != m["hardware"] and not m["replayable"]
+        if fault.kind == "fe-swap":
+            assert m["cbs"][0]["fe"] in (fault.a, fault.b)
+    elif fault.kind == "wrong-fab":  # the FAB it passes over is read by nothing: that part says so
+        assert [q["what"] for q in bad] == ["wiring"]
+        assert [q["fabs"] for q in p["parts"] if q["status"] == "unread"] == [[fault.fab]]
+        assert m["replayable"] and m["software"] == m["reference"] != m["hardware"]
+    else:  # a CBS bit held at 0 splits its FAB's cfg port: the core is proven whole instead, and refuted
+        assert "whole" in p["method"] and not p.get("parts")
+        assert m["replayable"] and m["software"] == m["reference"] != m["hardware"]
+
+
+def test_large_digital_cores_are_proven_in_parts_by_default():
+    """melanoma-d-16-9 (717 CBS bits over 128 inputs): the whole miter did not finish in 360 s; in parts it
+    takes seconds, and auto picks parts above PARTS_ABOVE CBS bits."""
+    arch = resolve("melanoma-d-16-9")
+    assert arch.cbs_bits > PARTS_ABOVE >= resolve("hexapod-5-5").cbs_bits
+    rep = prove(arch, cache=False)
+    (p,) = rep["proofs"]
+    assert rep["proven"] and "in parts" in p["method"] and "2^717" in p["scope"], rep
+    assert [q["what"] for q in p["parts"]] == ["fab", "fab", "wiring"]
+
+
+def test_core_method_is_for_digital_unfolded_cores(hex55):
+    for arch, method in ((resolve("nav2wd-lf-f"), "whole"), (_piped(hex55, "combinational"), "parts")):
+        with pytest.raises(VpldError) as e:
+            prove(arch, core_method=method)
+        assert e.value.field == "--core-method"
 
 
 def test_pipelined_mutant_gives_a_held_counterexample(hex55):
@@ -276,6 +327,7 @@ def test_cosim_check_replays_a_counterexample(cli, tmp_path, hex55):
     (["--no-core"], "targets"),
     (["--freeze", "missing.json"], None),
     (["--timeout", "0"], None),
+    (["--core-method", "sideways"], None),
 ])
 def test_prove_bad_input_exit_2(cli, tmp_path, args, field):
     code, out, err = cli("prove", "hexapod-5-5", "--cex", tmp_path / "c", *args)

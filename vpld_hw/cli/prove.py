@@ -43,6 +43,7 @@ def cmd_prove(args: argparse.Namespace) -> int:
             rep = prove(arch, core=not args.no_core, buses=buses, freeze=freeze, fault=args.fault,
                         timeout=args.timeout, fab_timeout=min(args.fab_timeout, args.timeout),
                         cache=not args.no_cache, codes=args.fe_code, bus_mode=args.bus_mode,
+                        core_method=args.core_method,
                         progress=lambda text, a=arch: spin.update(f"{a.name}: {text}"))
         if rep.get("first_mismatch", {}).get("replayable"):
             where = cex_dir if len(archs) == 1 else cex_dir / arch.name
@@ -60,6 +61,7 @@ def cmd_prove(args: argparse.Namespace) -> int:
 
 def add_commands(groups: dict, arch_help: str) -> None:
     from ..formal.harness import MODES
+    from ..formal.prove import CORE_METHODS, PARTS_ABOVE
     from ..gen.regmap import BUSES
 
     s = groups["top"].add_parser(
@@ -81,6 +83,10 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--fault", type=fault_option, default=None, metavar="KIND[,key=value...]",
                    help="inject a deliberate bug into the generated design first (the mutation test), e.g. "
                         "fe-swap,layer=0,fab=1,a=0,b=3; kinds: fe-swap, mux-off-by-one, cbs-stuck0, wrong-fab")
+    s.add_argument("--core-method", choices=CORE_METHODS, default="auto",
+                   help="a digital core: whole (one miter; a counterexample is a replayable configuration), parts "
+                        "(each distinct FAB module, then the wiring with the reference FABs; a counterexample names "
+                        f"the FAB and its fields) or auto (default: in parts above {PARTS_ABOVE} CBS bits)")
     s.add_argument("--fe-code", type=_fe_code, action="append", metavar="N",
                    help="fixed point: prove only these FE codes of the FABs (repeatable; no wiring proof)")
     s.add_argument("--timeout", type=_timeout, default=1800.0, metavar="S",

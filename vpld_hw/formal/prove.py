@@ -124,8 +124,10 @@ def _ports_of(body: str) -> list[tuple[str, int, str]]:
     return [(d, int(msb) + 1 if msb else 1, name) for d, msb, name in _DECL.findall(body)]
 
 
-def _fab_roles(body: str, arch: Architecture, layer: int) -> dict[str, str]:
-    """The port names of a generated FAB module: ``cfg`` (its CBS slice), ``src`` (the layer's signals), ``y``."""
+def _fab_roles(body: str, arch: Architecture, layer: int, unread: bool = False) -> dict[str, str]:
+    """The port names of a generated FAB module: ``cfg`` (its CBS slice), ``src`` (the layer's signals), ``y``.
+    ``unread``: a FAB whose output nothing reads (Yosys drops the port; the wrong-fab mutant makes one) has no
+    ``y``."""
     w = arch.hardware.word_bits
     want = {"cfg": arch.fab_bits[layer], "src": arch.layer_inputs[layer] * w}
     roles: dict[str, str] = {}
@@ -140,6 +142,8 @@ def _fab_roles(body: str, arch: Architecture, layer: int) -> dict[str, str]:
             raise VpldError("a generated FAB module has a port the prover does not know", field="FAB port",
                             value=name, expected="cfg, src (inputs) and one output of a signal's width")
         roles[hits[0]] = name
+    if unread and "y" not in roles and not any(d == "output" for d, _, _ in _ports_of(body)):
+        roles["y"] = ""
     if set(roles) != {"cfg", "src", "y"}:
         raise VpldError("a generated FAB module lacks a port", field="FAB ports", value=sorted(roles),
                         expected="cfg, src and y")
@@ -328,6 +332,13 @@ def _first_true(values: list[str | None]) -> int:
 # ----------------------------------------------------------------------------- the proofs
 
 
+CORE_METHODS = ("auto", "whole", "parts")
+# A digital core with more CBS bits than this is proven in parts by default: the whole miter of
+# melanoma-d-16-9 (717 bits) and charrec-d-52-78 (3,770) did not finish in 360 s; in parts
+# melanoma-d-16-9 took 9 s (docs/ehw.md, the proof-time table).
+PARTS_ABOVE = 512
+
+
 @dataclass
 class Proof:
     """One claim and what proved (or refuted) it."""
@@ -363,11 +374,12 @@ class Proof:
 
 class _Prover:
     def __init__(self, arch: Architecture, *, fault, timeout: float, fab_timeout: float, cache: bool,
-                 progress: Callable[[str], None] | None, codes: Sequence[int] | None) -> None:
+                 progress: Callable[[str], None] | None, codes: Sequence[int] | None, parts: bool = False) -> None:
         self.arch, self.fault, self.timeout, self.cache = arch, fault, timeout, cache
         self.fab_timeout = min(fab_timeout, timeout)
         self.progress = progress or (lambda text: None)
         self.codes = None if codes is None else sorted(set(codes))
+        self.parts = parts
         self.piped = arch.hardware.pipeline == "layer"
         self.lat = arch.latency
         self._gen: str | None = None
@@ -417,7 +429,14 @@ class _Prover:
             return self.folded_core()
         if self.arch.hardware.fixed:
             return self.fixed_core()
-        p = Proof("core", f"bare core: {self.whole()}{self.over_time()}", "miter + " + ("sat -tempinduct" if self.piped else "sat -prove"))
+        note = ""
+        if self.parts:
+            if self.nameable():
+                return self.digital_parts()
+            # (a CBS bit held constant, as the cbs-stuck0 mutant does, splits a FAB's cfg port)
+            note = " (whole: a FAB module's ports are not cfg, src and y, so the parts cannot be cut)"
+        p = Proof("core", f"bare core: {self.whole()}{self.over_time()}",
+                  "miter + " + ("sat -tempinduct" if self.piped else "sat -prove") + note)
         kind, steps = self.kind()
         files = {"gold.v": reference.core_verilog(self.arch, GOLD), "gate.v": self.gen}
         self.progress("core: generated core against the reference")
@@ -480,6 +499,102 @@ class _Prover:
                                    f"with this configuration and input held and a start pulse, the outputs differ "
                                    f"{lat} clocks later")
         return p
+
+    # -------------------------------------------------------------- digital core, in parts
+
+    def digital_parts(self) -> Proof:
+        """A digital core in parts: each distinct FAB module whole (its CBS slice free, out-of-range codes
+        included, every layer input) against the reference FAB, then the wiring with the reference FABs in
+        place of the generated ones. The wiring proof sees a FAB only through its ports, so together the
+        core equals the reference; each part is small where the whole miter (melanoma-d-16-9: 717 CBS bits
+        over 128 inputs) did not finish."""
+        arch = self.arch
+        t0 = time.perf_counter()
+        p = Proof("core", f"bare core: {self.whole()}{self.over_time()}",
+                  "in parts: per distinct FAB module the whole FAB (miter + sat -prove), then the wiring with the "
+                  "reference FABs (miter + sat" + (" -tempinduct" if self.piped else " -prove") + ")")
+        fabs = _fab_modules(self.gen)
+        if sorted(fabs) != list(range(arch.n_layers)) or \
+                [sum(len(n) for n in fabs[l].values()) for l in range(arch.n_layers)] != list(arch.layers):
+            raise VpldError("the generated core's FAB modules are not where the prover expects them",
+                            field="core", value=sorted(fabs), expected="one module per FAB of every layer")
+        for layer in range(arch.n_layers):
+            for names in fabs[layer].values():
+                part = self.fab_whole(layer, names)
+                p.parts.append(part)
+                if part["status"] == "counterexample" and p.mismatch is None:
+                    p.mismatch = part.pop("mismatch", None)
+        self.progress("core: wiring with the reference FABs")
+        wiring = self.wiring(fabs)
+        p.parts.append(wiring)
+        if wiring["status"] == "counterexample" and p.mismatch is None:
+            p.mismatch = wiring.pop("mismatch", None)
+        statuses = [q["status"] for q in p.parts]
+        p.status = ("counterexample" if "counterexample" in statuses else
+                    "proven" if all(s in ("proven", "unread") for s in statuses) else
+                    "timeout" if "timeout" in statuses else "inconclusive" if "inconclusive" in statuses else "error")
+        p.seconds = round(time.perf_counter() - t0, 2)
+        p.cached = all(q.get("cached") for q in p.parts)
+        if p.status != "proven" and p.error is None:
+            bad = [q for q in p.parts if q["status"] not in ("proven", "counterexample", "unread")]
+            if bad:
+                p.error = f"{len(bad)} part(s) not proven, first: {bad[0]['part']}: {bad[0]['status']}"
+        return p
+
+    def nameable(self) -> bool:
+        """Every FAB module of the generated core has the ports cfg, src and y the parts connect."""
+        mods = _modules(self.gen)
+        try:
+            for layer, groups in _fab_modules(self.gen).items():
+                for names in groups.values():
+                    _fab_roles(mods[names[0]], self.arch, layer, unread=True)
+        except VpldError:
+            return False
+        return True
+
+    def fab_whole(self, layer: int, names: list[str]) -> dict:
+        """FAB module ``names[0]`` (and the identical ones) against the reference FAB: every CBS slice, every
+        layer input."""
+        arch = self.arch
+        rep = names[0]
+        body = _modules(self.gen)[rep]
+        roles = _fab_roles(body, arch, layer, unread=True)
+        c, x, y = (roles[r] + " " for r in ("cfg", "src", "y"))  # (an escaped name ends at a space)
+        w, q = arch.hardware.word_bits, arch.layer_inputs[layer]
+        fabs = [int(n.rpartition("fab")[2]) for n in names]
+        label = f"layer {layer + 1} FABs {fabs}: the whole FAB"
+        if not roles["y"]:  # nothing reads it: the core's outputs cannot depend on it (the wiring part sees that)
+            return {"part": label, "layer": layer + 1, "fabs": fabs, "what": "fab", "status": "unread",
+                    "seconds": 0.0, "cached": True}
+        ports = (f"(\n  input [{arch.fab_bits[layer] - 1}:0] cfg,\n  input [{q * w - 1}:0] src,\n"
+                 f"  output [{w - 1}:0] y\n);\n")
+        files = {"gold.v": reference.fab_verilog(arch, layer, "ref_fab") +
+                 f"module {GOLD} {ports}  ref_fab u (.cfg(cfg), .src(src), .y(y));\nendmodule\n",
+                 "gate.v": body + f"\nmodule {GATE} {ports}  {rep} u (.{c}(cfg), .{x}(src), .{y}(y));\nendmodule\n"}
+        self.progress(f"core: {label}")
+        r = self.prove_miter(files, _prep(["gold.v", "gate.v"]), GOLD, GATE, "comb")
+        out = {"part": label, "layer": layer + 1, "fabs": fabs, "what": "fab", "status": r.status,
+               "seconds": r.seconds, "cached": r.cached}
+        if r.error:
+            out["error"] = r.error
+        if r.status == "counterexample" and r.trace:
+            t = r.trace
+            k, mb = arch.muxes, arch.mux_bits[layer]
+            cfg = _int(t["in_cfg"][0])
+            muxes = [(cfg >> (j * mb)) & ((1 << mb) - 1) for j in range(k)]
+            code = (cfg >> (k * mb)) & ((1 << arch.fe_bits) - 1)
+            src = _signals(arch, _int(t["in_src"][0]), q)
+            hw, ref = (_signals(arch, _int(t[f"{s}_y"][0]), 1) for s in ("gate", "gold"))
+            out["mismatch"] = {
+                "configuration": 0, "purpose": f"counterexample of the FAB proof (layer {layer + 1})", "vector": 0,
+                "input": src, "hardware": hw, "software": None, "reference": ref, "replayable": False,
+                "cbs": [{"layer": layer + 1, "fab": f, **{f"m{j}": muxes[j] for j in range(k)}, "fe": code,
+                         "function": arch.table.functions[code] if code < arch.table.size else "0 (code out of range)"}
+                        for f in fabs],
+                "diagnosis": {"message": f"layer {layer + 1} FAB(s) {fabs} with these fields compute {hw[0]} from "
+                                         f"the layer's signals {src}, the reference FAB {ref[0]}"},
+            }
+        return out
 
     # -------------------------------------------------------------- fixed-point core, in parts
 
@@ -724,8 +839,8 @@ class _Prover:
         for l, groups in fabs.items():
             for names in groups.values():
                 for n in names:
-                    roles = _fab_roles(mods[n], arch, l)
-                    key = (l, roles["cfg"], roles["src"], roles["y"])
+                    roles = _fab_roles(mods[n], arch, l, unread=True)
+                    key = (l, roles["cfg"], roles["src"], roles["y"] or "y_unread")
                     if key not in made:  # a reference FAB with the generated module's port names
                         made[key] = f"ref_fab_l{l + 1}_{len(made)}"
                         refs += reference.fab_verilog(arch, l, made[key], ports=key[1:])
@@ -897,6 +1012,7 @@ def prove(
     cache: bool = True,
     codes: Sequence[int] | None = None,
     bus_mode: str = "transparent",
+    core_method: str = "auto",
     progress: Callable[[str], None] | None = None,
 ) -> dict:
     """Prove the targets of ``arch``; the report (JSON-able, key ``proven`` and one entry per target).
@@ -909,7 +1025,11 @@ def prove(
     core's FABs (and not its wiring). ``cache``: reuse answers of identical runs. ``bus_mode``:
     ``transparent`` (the top's core a stub, its ports watched: with the core proof, the end-to-end claim)
     or ``end-to-end`` (the top with its generated core against the reference: one proof, much slower);
-    see :mod:`vpld_hw.formal.harness`.
+    see :mod:`vpld_hw.formal.harness`. ``core_method`` (a digital unfolded core): ``whole`` (one miter; a
+    counterexample is a core configuration and input, replayable), ``parts`` (each distinct FAB module, then
+    the wiring with the reference FABs; a FAB-level counterexample is not a core configuration) or ``auto``
+    (in parts above :data:`PARTS_ABOVE` CBS bits, where the whole miter stops finishing; a combinational core
+    is proven whole).
     """
     from ..gen.regmap import BUSES
     from .harness import MODES
@@ -924,6 +1044,11 @@ def prove(
     if freeze is not None and freeze.arch.hash != arch.hash:
         raise VpldError(f"the CBS is for architecture {freeze.arch.name!r}", field="--freeze",
                         value=freeze.arch.name, expected=f"a CBS of {arch.name!r}")
+    if core_method not in CORE_METHODS:
+        raise VpldError(field="--core-method", value=core_method, expected=" or ".join(CORE_METHODS))
+    if core_method != "auto" and (arch.hardware.fixed or arch.hardware.fold) and core:
+        raise VpldError("a fixed-point core is always proven in parts and a folded core in one bounded run",
+                        field="--core-method", value=core_method, expected="auto for this architecture")
     if codes is not None and not arch.hardware.fixed:
         raise VpldError("a digital core is proven whole", field="--fe-code", value=list(codes),
                         expected="no --fe-code for a digital architecture")
@@ -955,8 +1080,14 @@ def prove(
                      "the reference)",
         )
     t0 = time.perf_counter()
+    comb_core = arch.hardware.pipeline == "combinational"
+    if core_method == "parts" and comb_core and core:
+        raise VpldError("a combinational core's FAB modules read the previous layer's outputs as separate ports, "
+                        "which the parts cannot name", field="--core-method", value=core_method,
+                        expected="whole (or auto) for a combinational core, or [hardware] pipeline = \"layer\"")
+    parts = core_method == "parts" or (core_method == "auto" and arch.cbs_bits > PARTS_ABOVE and not comb_core)
     pr = _Prover(arch, fault=fault, timeout=timeout, fab_timeout=fab_timeout, cache=cache, progress=progress,
-                 codes=codes)
+                 codes=codes, parts=parts)
     # the frozen export is never folded: proven against the unfolded core of the same options
     pf = pr if not arch.hardware.fold else _Prover(
         replace(arch, hardware=arch.hardware.unfolded()), fault=fault, timeout=timeout, fab_timeout=fab_timeout,
