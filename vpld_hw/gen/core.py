@@ -45,15 +45,16 @@ class FAB(wiring.Component):
     ``src``: the layer's input vector (``q`` signals); ``cfg``: this FAB's CBS
     slice (mux fields then the FE field, LSB first, as packed); ``y``: one signal.
     With ``frozen`` (the field values) there is no ``cfg`` port. ``layer=None``: a
-    folded core's physical FAB (vpld_hw.gen.fold), wide enough for every layer (the
-    most signals, the widest mux fields), its FE code free to change every clock.
+    folded core's physical FAB (vpld_hw.gen.fold) over ``signals`` signals with mux
+    fields of ``mux_bits``, its FE code free to change every clock.
     """
 
     def __init__(self, arch: Architecture, layer: int | None, frozen: Sequence[int] | None = None, *,
-                 fault: Fault | None = None, probe: bool = False):
+                 fault: Fault | None = None, probe: bool = False, signals: int = 0, mux_bits: int = 0):
         self.arch, self.layer = arch, layer
-        self.q = max(arch.layer_inputs) if layer is None else arch.layer_inputs[layer]
-        self.mux_bits = max(arch.mux_bits) if layer is None else arch.mux_bits[layer]
+        assert (layer is None) == (signals > 0), "signals and mux_bits are a physical FAB's (layer None)"
+        self.q = signals if layer is None else arch.layer_inputs[layer]
+        self.mux_bits = mux_bits if layer is None else arch.mux_bits[layer]
         self.frozen = None if frozen is None else tuple(int(v) for v in frozen)
         self.fault = fault
         w = arch.hardware.word_bits

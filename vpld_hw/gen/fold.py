@@ -16,11 +16,14 @@ configuration (each physical FAB's fields are registered, selected one clock ahe
 drains S clocks before the next layer reads (the FE code travels down the FE's
 pipeline with its operands). Every FAB's output lands in a register (the
 *store*), which the next layer's multiplexers read; the last layer's registers
-are the outputs. Each clock, the physical FABs' configuration (mux fields
-widened to the widest layer's, the FE field) is selected out of the live CBS
-by the step counter, and their signal vector is the layer's input vector
-padded with zeros, so an out-of-range code reads 0 exactly as in the unfolded
-core (vpld_hw.cbs).
+are the outputs. Each clock, the physical FABs' configuration is selected out of
+the live CBS by the step counter into a register, a clock ahead. Their signal
+vector is every layer's inputs at once (the core's inputs, then each store but
+the last), so no step-decoded selection lies between the store and the
+multiplexers (charrec-f-52-78: 3,328 multiplexer inputs): each mux field is
+registered as the position of the layer's signal in that vector, and an
+out-of-range code as the position past its end, which reads 0 exactly as in the
+unfolded core (vpld_hw.cbs).
 
 The live CBS stays the register file's flip-flops (double buffering and commit
 unchanged): the FE arithmetic is what the fold saves, and the per-step
@@ -85,17 +88,28 @@ class FoldedCore(wiring.Component):
             sig["probe"] = Out(arch.n_fabs * (arch.muxes + 1) * w)
         super().__init__(sig)
 
+    def signals(self) -> tuple[list[int], int, int]:
+        """Where each layer's signals start in the physical FABs' signal vector, its length (the position
+        that reads 0) and the physical mux field's width."""
+        arch = self.arch
+        starts = [sum(arch.layer_inputs[:l]) for l in range(arch.n_layers)]
+        total = sum(arch.layer_inputs)
+        return starts, total, total.bit_length()
+
     def _cfg(self, cbs: Value, l: int, i: int) -> Value:
-        """FAB ``i`` of layer ``l``'s fields, mux fields widened to the physical FAB's."""
+        """FAB ``i`` of layer ``l``'s fields, each mux field as the position of the signal it selects in the
+        physical FABs' signal vector (an out-of-range code: the position that reads 0)."""
         arch, f = self.arch, self.fault
-        k, mb, wide = arch.muxes, arch.mux_bits[l], max(arch.mux_bits)
+        k, mb, q = arch.muxes, arch.mux_bits[l], arch.layer_inputs[l]
+        starts, total, wide = self.signals()
         base = int(arch.field_offsets[arch.layer_start[l] + i][0])
         parts = []
         for j in range(k):
             sel = cbs[base + j * mb : base + (j + 1) * mb]
             if f is not None and f.kind == "mux-off-by-one" and (f.layer, f.fab, f.mux) == (l, i, j):
                 sel = (sel + 1)[:mb]
-            parts.append(Cat(sel, Const(0, wide - mb)) if wide > mb else sel)
+            pos = (sel + starts[l])[:wide]
+            parts.append(pos if (1 << mb) == q else Mux(sel < q, pos, total)[:wide])
         fe = cbs[base + k * mb : base + k * mb + arch.fe_bits]
         if f is not None and f.kind == "fe-swap" and (f.layer, f.fab) == (l, i):
             fe = Mux(fe == f.a, f.b, Mux(fe == f.b, f.a, fe))[: arch.fe_bits]
@@ -130,33 +144,29 @@ class FoldedCore(wiring.Component):
                 out[f.fab] = store[l][(f.fab + 1) % len(out)]
             return out
 
-        wide_q = max(arch.layer_inputs)
-        sources = [self.x] + [Cat(*passed_on(l)) for l in range(arch.n_layers - 1)]
+        # every layer's signals in one vector: the core's inputs, then each store but the last
+        vector = Cat(self.x, *(Cat(*passed_on(l)) for l in range(arch.n_layers - 1)))
+        _, total, wide = self.signals()
         fabs = []
         for p in range(n):
-            fab = FAB(arch, None, probe=probe)
+            fab = FAB(arch, None, probe=probe, signals=total, mux_bits=wide)
             m.submodules[f"fab{p}"] = fab
+            m.d.comb += fab.src.eq(vector)
             fabs.append(fab)
-        # per clock of the sequence: the layer's signals, and each physical FAB's fields for the next
-        # clock into a register (the selection out of the whole CBS gets a clock of its own)
+        # each physical FAB's fields for the next clock into a register (the selection out of the whole
+        # CBS gets a clock of its own)
         cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg") for p, f in enumerate(fabs)]
         for f, c in zip(fabs, cfgs):
             m.d.comb += f.cfg.eq(c)
         with m.Switch(step):
-            for k, st in enumerate(steps):
-                nxt = steps[k + 1] if k + 1 < len(steps) else None
-                if st.layer is None and (nxt is None or nxt.layer is None):
+            for k in range(len(steps) - 1):
+                nxt = steps[k + 1]
+                if nxt.layer is None:
                     continue
                 with m.Case(k):
-                    if st.layer is not None:
-                        q = arch.layer_inputs[st.layer]
-                        src = sources[st.layer]
-                        for p in range(n):
-                            m.d.comb += fabs[p].src.eq(Cat(src, Const(0, (wide_q - q) * w)) if wide_q > q else src)
-                    if nxt is not None and nxt.layer is not None:
-                        for p, i in enumerate(nxt.fabs):
-                            if i is not None:
-                                m.d.sync += cfgs[p].eq(self._cfg(cbs, nxt.layer, i))
+                    for p, i in enumerate(nxt.fabs):
+                        if i is not None:
+                            m.d.sync += cfgs[p].eq(self._cfg(cbs, nxt.layer, i))
         # the FE results into the store, FE-stages clocks after their FAB's clock
         with m.Switch(step):
             for k, st in enumerate(steps):
