@@ -14,7 +14,7 @@ import shutil
 import numpy as np
 import pytest
 
-from vpld_hw.arch import Architecture, resolve
+from vpld_hw.arch import Architecture, resolve, shipped
 from vpld_hw.cbs import CBS
 from vpld_hw.errors import VpldError
 from vpld_hw.fixed import FixedVPLD
@@ -126,6 +126,22 @@ def _inputs(arch: Architecture, rng, n: int) -> np.ndarray:
     x[0], x[1] = (1 << (w - 1)) - 1, -(1 << (w - 1))  # the saturation corners
     x[2:4] //= 1 << 10  # small values: products that do not saturate
     return x
+
+
+SHIPPED_FOLDED = sorted(n for n in shipped() if resolve(n).hardware.fold)
+
+
+@pytest.mark.parametrize("name", SHIPPED_FOLDED)
+def test_every_shipped_folded_core_equals_its_soft_model(name):
+    """As shipped (fold = 4, the deepest fe_stages): the layers' mux fields land in the physical FABs'
+    one signal vector at their layer's place, whatever the field widths (nav2wd-lf-f's 2-bit layer-1
+    fields once came out 3 bits wide and shifted every later field)."""
+    arch = resolve(name)
+    rng = np.random.default_rng(7)
+    cfgs = [CBS.random(arch, rng) for _ in range(3)]
+    x = _inputs(arch, rng, 5)
+    got = _run(arch, cfgs, x, arch.latency)
+    assert (got == _want(arch, cfgs, x)).all()
 
 
 @pytest.mark.parametrize("fold, table, stages", [(1, "logic32", 0), (2, "logic32", 0), (4, "logic32", 0),

@@ -75,6 +75,12 @@ def schedule(arch: Architecture) -> tuple[Step, ...]:
     return tuple(out)
 
 
+def _width(v: Value, n: int) -> Value:
+    """``v`` as exactly ``n`` bits (a slice past a value's end is only as wide as the value)."""
+    v = Value.cast(v)
+    return v[:n] if len(v) >= n else Cat(v, Const(0, n - len(v)))
+
+
 class FoldedCore(wiring.Component):
     """``x``, ``cbs`` (live, packed), ``start`` -> ``y`` over LATENCY clocks (see the module)."""
 
@@ -108,8 +114,8 @@ class FoldedCore(wiring.Component):
             sel = cbs[base + j * mb : base + (j + 1) * mb]
             if f is not None and f.kind == "mux-off-by-one" and (f.layer, f.fab, f.mux) == (l, i, j):
                 sel = (sel + 1)[:mb]
-            pos = (sel + starts[l])[:wide]
-            parts.append(pos if (1 << mb) == q else Mux(sel < q, pos, total)[:wide])
+            pos = sel + starts[l]
+            parts.append(_width(pos if (1 << mb) == q else Mux(sel < q, pos, total), wide))
         fe = cbs[base + k * mb : base + k * mb + arch.fe_bits]
         if f is not None and f.kind == "fe-swap" and (f.layer, f.fab) == (l, i):
             fe = Mux(fe == f.a, f.b, Mux(fe == f.b, f.a, fe))[: arch.fe_bits]
