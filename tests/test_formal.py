@@ -24,7 +24,7 @@ from vpld_hw.arch import Architecture, Hardware, resolve, shipped
 from vpld_hw.cbs import CBS
 from vpld_hw.errors import VpldError
 from vpld_hw.formal import reference
-from vpld_hw.formal.prove import PARTS_ABOVE, prove, write_counterexample
+from vpld_hw.formal.prove import prove, write_counterexample
 from vpld_hw.formal.yosys import parse_wavejson
 from vpld_hw.gen.faults import KINDS, Fault
 
@@ -95,7 +95,7 @@ def test_two_derivations_of_the_sigmoid_rom_agree(name, q):
 @pytest.mark.parametrize("pipeline", ["combinational", "layer"])
 def test_hexapod_core_proven(hex55, pipeline):
     arch = _piped(hex55, pipeline)
-    rep = prove(arch, cache=False)
+    rep = prove(arch, core_method="whole", cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and p["proven"] and p["status"] == "proven", rep
     assert "2^190" in p["scope"] and "first_mismatch" not in rep
@@ -148,9 +148,13 @@ def test_every_mutant_is_refuted_in_parts(hex55, fault):
     m = rep["first_mismatch"]
     if fault.kind in ("fe-swap", "mux-off-by-one"):
         assert [(q["what"], q["layer"], q["fabs"]) for q in bad] == [("fab", fault.layer + 1, [fault.fab])]
-        assert m["cbs"][0]["fab"] == fault.fab and m["reference"] != m["hardware"] and not m["replayable"]
+        f = bad[0]["mismatch"]  # the part names the FAB and its fields
+        assert f["cbs"][0]["fab"] == fault.fab and f["reference"] != f["hardware"] and not f["replayable"]
         if fault.kind == "fe-swap":
-            assert m["cbs"][0]["fe"] in (fault.a, fault.b)
+            assert f["cbs"][0]["fe"] in (fault.a, fault.b)
+        # and the whole miter, run once more, gives a core configuration to replay
+        assert "whole miter" in p["method"] and m["replayable"] and len(m["cbs"]) == hex55.n_fabs
+        assert m["software"] == m["reference"] != m["hardware"]
     elif fault.kind == "wrong-fab":  # the FAB it passes over is read by nothing: that part says so
         assert [q["what"] for q in bad] == ["wiring"]
         assert [q["fabs"] for q in p["parts"] if q["status"] == "unread"] == [[fault.fab]]
@@ -160,11 +164,10 @@ def test_every_mutant_is_refuted_in_parts(hex55, fault):
         assert m["replayable"] and m["software"] == m["reference"] != m["hardware"]
 
 
-def test_large_digital_cores_are_proven_in_parts_by_default():
+def test_a_layer_pipelined_digital_core_is_proven_in_parts_by_default():
     """melanoma-d-16-9 (717 CBS bits over 128 inputs): the whole miter did not finish in 360 s; in parts it
-    takes seconds, and auto picks parts above PARTS_ABOVE CBS bits."""
+    takes seconds."""
     arch = resolve("melanoma-d-16-9")
-    assert arch.cbs_bits > PARTS_ABOVE >= resolve("hexapod-5-5").cbs_bits
     rep = prove(arch, cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and "in parts" in p["method"] and "2^717" in p["scope"], rep

@@ -61,7 +61,7 @@ def cmd_prove(args: argparse.Namespace) -> int:
 
 def add_commands(groups: dict, arch_help: str) -> None:
     from ..formal.harness import MODES
-    from ..formal.prove import CORE_METHODS, PARTS_ABOVE
+    from ..formal.prove import CORE_METHODS
     from ..gen.regmap import BUSES
 
     s = groups["top"].add_parser(
@@ -85,8 +85,9 @@ def add_commands(groups: dict, arch_help: str) -> None:
                         "fe-swap,layer=0,fab=1,a=0,b=3; kinds: fe-swap, mux-off-by-one, cbs-stuck0, wrong-fab")
     s.add_argument("--core-method", choices=CORE_METHODS, default="auto",
                    help="a digital core: whole (one miter; a counterexample is a replayable configuration), parts "
-                        "(each distinct FAB module, then the wiring with the reference FABs; a counterexample names "
-                        f"the FAB and its fields) or auto (default: in parts above {PARTS_ABOVE} CBS bits)")
+                        "(each distinct FAB module, then the wiring with the reference FABs, much faster; a refuted "
+                        "FAB part runs the whole miter once more for a replayable counterexample) or auto (default: "
+                        "in parts when the core is layer-pipelined, else whole)")
     s.add_argument("--fe-code", type=_fe_code, action="append", metavar="N",
                    help="fixed point: prove only these FE codes of the FABs (repeatable; no wiring proof)")
     s.add_argument("--timeout", type=_timeout, default=1800.0, metavar="S",

@@ -332,11 +332,10 @@ def _first_true(values: list[str | None]) -> int:
 # ----------------------------------------------------------------------------- the proofs
 
 
+# auto: a layer-pipelined digital core in parts. Every shipped one is proven in parts in 3-30 s,
+# the whole miter took 9-317 s and did not finish for melanoma-d-16-9 and charrec-d-52-78 in 360 s
+# (docs/ehw.md, the proof-time table); a combinational core's FAB ports cannot be named (whole).
 CORE_METHODS = ("auto", "whole", "parts")
-# A digital core with more CBS bits than this is proven in parts by default: the whole miter of
-# melanoma-d-16-9 (717 bits) and charrec-d-52-78 (3,770) did not finish in 360 s; in parts
-# melanoma-d-16-9 took 9 s (docs/ehw.md, the proof-time table).
-PARTS_ABOVE = 512
 
 
 @dataclass
@@ -432,9 +431,21 @@ class _Prover:
         note = ""
         if self.parts:
             if self.nameable():
-                return self.digital_parts()
+                p = self.digital_parts()
+                if p.status == "counterexample" and not (p.mismatch or {}).get("replayable"):
+                    # a FAB-level counterexample is no core configuration: the whole miter once more for one
+                    self.progress("core: a FAB part is refuted; the whole core for a replayable counterexample")
+                    w = self.whole_core("")
+                    if w.mismatch is not None and w.mismatch.get("replayable"):
+                        p.mismatch = w.mismatch
+                        p.method += "; the counterexample from the whole miter, run once the parts were refuted"
+                    p.seconds = round(p.seconds + w.seconds, 2)
+                return p
             # (a CBS bit held constant, as the cbs-stuck0 mutant does, splits a FAB's cfg port)
             note = " (whole: a FAB module's ports are not cfg, src and y, so the parts cannot be cut)"
+        return self.whole_core(note)
+
+    def whole_core(self, note: str) -> Proof:
         p = Proof("core", f"bare core: {self.whole()}{self.over_time()}",
                   "miter + " + ("sat -tempinduct" if self.piped else "sat -prove") + note)
         kind, steps = self.kind()
@@ -523,7 +534,7 @@ class _Prover:
                 part = self.fab_whole(layer, names)
                 p.parts.append(part)
                 if part["status"] == "counterexample" and p.mismatch is None:
-                    p.mismatch = part.pop("mismatch", None)
+                    p.mismatch = part.get("mismatch")  # (kept in the part too: it names the FAB)
         self.progress("core: wiring with the reference FABs")
         wiring = self.wiring(fabs)
         p.parts.append(wiring)
@@ -1027,9 +1038,8 @@ def prove(
     or ``end-to-end`` (the top with its generated core against the reference: one proof, much slower);
     see :mod:`vpld_hw.formal.harness`. ``core_method`` (a digital unfolded core): ``whole`` (one miter; a
     counterexample is a core configuration and input, replayable), ``parts`` (each distinct FAB module, then
-    the wiring with the reference FABs; a FAB-level counterexample is not a core configuration) or ``auto``
-    (in parts above :data:`PARTS_ABOVE` CBS bits, where the whole miter stops finishing; a combinational core
-    is proven whole).
+    the wiring with the reference FABs; a FAB-level counterexample is not a core configuration, so the
+    whole miter then runs once more for one) or ``auto`` (in parts; a combinational core whole).
     """
     from ..gen.regmap import BUSES
     from .harness import MODES
@@ -1085,7 +1095,7 @@ def prove(
         raise VpldError("a combinational core's FAB modules read the previous layer's outputs as separate ports, "
                         "which the parts cannot name", field="--core-method", value=core_method,
                         expected="whole (or auto) for a combinational core, or [hardware] pipeline = \"layer\"")
-    parts = core_method == "parts" or (core_method == "auto" and arch.cbs_bits > PARTS_ABOVE and not comb_core)
+    parts = core_method == "parts" or (core_method == "auto" and not comb_core)
     pr = _Prover(arch, fault=fault, timeout=timeout, fab_timeout=fab_timeout, cache=cache, progress=progress,
                  codes=codes, parts=parts)
     # the frozen export is never folded: proven against the unfolded core of the same options
