@@ -454,13 +454,29 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
         nodes[sk] = v
         return v
 
+    spread: dict = {}
+
+    def late(sk, want: int):
+        """Slot key ``sk``'s value at stage ``want``, each of its nodes computed in the last clock that
+        still leaves it ready (a register behind every node with a clock to spare): a chain of adds that
+        the pipeline would only delay afterwards is spread over those clocks instead of one (nav2wd-lf-f:
+        an operand through three saturating adds to a delay register was the critical path, 41 levels)."""
+        v = value(sk)
+        have = st.of(v)
+        if have is None or have >= want or sk[0] in ("var", "const", "slot"):
+            return st.at(v, want)
+        if (sk, want) not in spread:
+            u, at = _node(st, sk[0], [late(a, want - 1) for a in sk[1:]], fmt, ops)
+            spread[(sk, want)] = st.at(st.put(u, at), want)
+        return spread[(sk, want)]
+
     for j, ports in enumerate(bind.operands):
         cands = [[(value(k), codes) for k, codes in groups] for groups in ports]
         s = st.level([v for port in cands for v, _ in port])
         port_sigs = []
-        for p, groups in zip("ab", cands):
+        for p, groups in zip("ab", ports):
             sig = Signal(signed(fmt.width), name=f"{name}_mul{j}{p}")
-            _select(m, sel_at(s), sig, [(st.at(v, s), codes) for v, codes in groups])
+            _select(m, sel_at(s), sig, [(late(k, s), codes) for k, codes in groups])
             port_sigs.append(st.put(sig, s))
         if j < stages - fe_stages_operands(table):  # the multiplier's operands registered too
             port_sigs = [st.put(st.register(v, f"mul{j}{p}q"), s + 1) for p, v in zip("ab", port_sigs)]
@@ -472,10 +488,9 @@ def _fixed_fe_staged(m: Module, table: FETable, fmt: FixedFormat, args: list, se
     groups: dict = {}
     for f, sk in enumerate(bind.results):
         groups.setdefault(sk, []).append(f)
-    results = [(value(sk), codes) for sk, codes in groups.items()]
-    s = st.level([r for r, _ in results])
+    s = st.level([value(sk) for sk in groups])
     # delayed outside the Switch: a register made inside a Case would only load under that code
-    results = [(st.at(r, s), codes) for r, codes in results]
+    results = [(late(sk, s), codes) for sk, codes in groups.items()]
     v = Signal(signed(fmt.width), name=f"{name}_v")
     with m.Switch(sel_at(s)):
         for r, codes in results:
