@@ -339,7 +339,9 @@ def fixed_fe_const(m: Module, table: FETable, hw: Hardware, fn_index: int, *oper
 # outputs.
 # Every value has a *stage* (registers behind it, constants none); an operation reads
 # its operands delayed to the latest of their stages (shift registers, shared per value
-# and stage), and the output is padded to stage N. So every path from the operands to
+# and stage), and the output is padded to stage N. A value needed later than it is ready
+# (a result or a multiplier operand) is built as late as possible, a register behind each node
+# with a clock to spare (``late`` in _fixed_fe_staged). So every path from the operands to
 # the output crosses exactly N registers: the FE is f(operands N clocks ago) for every
 # function, one vector per clock, with the same values as the combinational FE.
 # The FE code (``sel``) is not delayed: like the layer registers, a configuration
