@@ -257,6 +257,37 @@ def test_pnr_all_cached_only_runs_nothing_and_says_so(cli, tmp_path, fresh_cache
     assert not list(fresh_cache.glob("pnr/*/*")) and not list(fresh_cache.glob("fit/*"))
 
 
+def test_pnr_all_joins_the_proofs(cli, tmp_path, fresh_cache):
+    """--proofs: each row gets the core's proof and its variant's, from `vpld-hw prove --json` reports;
+    a report of other hardware (a stale hw_hash) is left out; a file with no report is refused first."""
+    from vpld_hw.formal.prove import prove
+
+    arch = resolve("hexapod-5-5")
+    rep = prove(arch, buses=["pio"])
+    stale = {**rep, "arch": "hexapod-10-5"}  # hexapod-10-5's name on hexapod-5-5's hw_hash: not its proof
+    (tmp_path / "p.json").write_text(json.dumps({"reports": [rep, stale]}))
+    md, js = tmp_path / "t.md", tmp_path / "t.json"
+    code, _, err = cli("pnr", "all", "--only", "hexapod-5-5", "--only", "hexapod-10-5", "--bus", "pio", "--bus", "axi",
+                       "--cached-only", "--no-estimate", "--proofs", tmp_path / "p.json", "--markdown", md, "--json", js)
+    assert code == 0, err
+    rows = md.read_text().splitlines()
+    assert "proof (the core; this variant)" in rows[0]
+    cells = {tuple(r.split(" | ")[:2]): r.split(" | ")[2] for r in rows[2:]}
+    secs = {p["target"]: p["seconds"] for p in rep["proofs"]}
+    assert cells[("| hexapod-5-5", "pio")] == f"core: proven, {secs['core']:.3g} s (in parts); pio: proven, {secs['pio']:.3g} s"
+    assert cells[("| hexapod-5-5", "axi")].endswith("; axi: not proven")
+    assert cells[("| hexapod-10-5", "pio")] == "core: not proven; pio: not proven"
+    doc = json.loads(js.read_text())
+    assert doc["rows"][0]["proof"]["core"]["status"] == "proven"
+
+    (tmp_path / "bad.json").write_text('{"rows": []}')
+    code, _, err = cli("pnr", "all", "--only", "hexapod-5-5", "--proofs", tmp_path / "bad.json", "--json", js)
+    assert code == 2 and "--proofs" in err and "no prove report" in err
+    assert not list(fresh_cache.glob("fit/*")) and not list(fresh_cache.glob("pnr/*"))  # refused before any tool
+    code, _, err = cli("pnr", "hexapod-5-5", "--proofs", tmp_path / "p.json")
+    assert code == 2 and "--proofs" in err
+
+
 def test_placed_estimate_is_read_before_routing_only():
     log = ("Info: Max frequency for clock 'clk': 120.00 MHz (PASS at 50.00 MHz)\n"  # after the initial placement
            "Info: Max frequency for clock 'clk': 16.01 MHz (FAIL at 50.00 MHz)\n"  # after the final placement

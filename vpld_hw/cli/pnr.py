@@ -40,6 +40,9 @@ def cmd_pnr(args: argparse.Namespace) -> int:
     json_out = out_path(args.json, "--json") if args.json else None
     if args.arch == "all":
         return _all(args, json_out)
+    if args.proofs:
+        raise VpldError("the proofs join the table of `vpld-hw pnr all`", field="--proofs", value=args.proofs[0],
+                        expected="no --proofs without all")
     bit = out_path(args.bitstream, "--bitstream") if args.bitstream else None
     arch = resolve(args.arch)
     frozen = None
@@ -90,6 +93,7 @@ def _all(args: argparse.Namespace, json_out) -> int:
                         field="--bitstream" if args.bitstream else "--freeze",
                         value=args.bitstream or args.freeze, expected="neither with all")
     md_out = out_path(args.markdown, "--markdown") if args.markdown else None
+    proofs = _proof_index(args.proofs or [])  # read first: a bad file stops the run before any tool
     variants = args.bus or list(ALL_VARIANTS)
     names = args.only or sorted(shipped())
     for n in names:
@@ -124,6 +128,9 @@ def _all(args: argparse.Namespace, json_out) -> int:
                     row["frozen_cbs_seed"] = args.cbs_seed
                 rows.append(row)
                 bar.console.print(_summary(r) if r is not None else f"{name} {v}: P&R not run (no cached result)")
+    if proofs:
+        for row in rows:
+            row["proof"] = {t: proofs[(row["arch"], t)] for t in ("core", row["variant"]) if (row["arch"], t) in proofs}
     cap = fit.capacity("de10-nano")
     doc = {"format": "vpld-hw/pnr-table/1", "command": "vpld-hw " + " ".join(sys.argv[1:]), "target": args.target,
            "target_mhz": args.freq or pnr.platform_clock_mhz(), "seed": args.seed,
@@ -134,6 +141,48 @@ def _all(args: argparse.Namespace, json_out) -> int:
     if md_out is not None:
         write_text(md_out, markdown_table(doc))
     return 0
+
+
+def _proof_index(paths: list[str]) -> dict[tuple[str, str], dict]:
+    """(architecture, target) -> status and seconds, from `vpld-hw prove --json` reports (one report, or
+    ``{"reports": [...]}`` / ``{"reports": {name: report}}``); a later file wins. A report of another
+    hardware (its ``hw_hash`` is not the shipped architecture's now) is left out: it proved other Verilog."""
+    import json
+    from pathlib import Path
+
+    from ..arch import resolve, shipped
+    from ..errors import VpldError
+
+    index: dict[tuple[str, str], dict] = {}
+    for path in paths:
+        want = "a `vpld-hw prove --json` report (or a file of them under \"reports\")"
+        try:
+            doc = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as err:
+            raise VpldError(f"cannot read it ({err.__class__.__name__})", field="--proofs", value=path,
+                            expected=want) from None
+        reps = doc.get("reports", [doc]) if isinstance(doc, dict) else None
+        reps = list(reps.values()) if isinstance(reps, dict) else reps
+        if not isinstance(reps, list) or not all(isinstance(r, dict) and "proofs" in r and "arch" in r for r in reps):
+            raise VpldError("no prove report in it", field="--proofs", value=path, expected=want)
+        for rep in reps:
+            if rep["arch"] not in shipped() or rep.get("hw_hash") != resolve(rep["arch"]).hw_hash:
+                continue
+            for p in rep["proofs"]:
+                index[(rep["arch"], p["target"])] = {"status": p["status"], "seconds": p["seconds"],
+                                                     "method": p.get("method", ""), "from": str(path)}
+    return index
+
+
+def _proof_cell(row: dict) -> str:
+    got = row.get("proof") or {}
+    parts = []
+    for t in ("core", row["variant"]):
+        p = got.get(t)
+        parts.append(f"{t}: " + ("not proven" if p is None else
+                                 f"{p['status']}, {p['seconds']:.3g} s" + (" (in parts)" if "in parts" in p["method"]
+                                                                          else "")))
+    return "; ".join(parts)
 
 
 def _est_row(est: dict | None) -> dict | None:
@@ -157,11 +206,13 @@ def _why(r: dict) -> str:
 def markdown_table(doc: dict) -> str:
     """The table docs/ehw.md shows (one row per architecture and variant)."""
     cap = doc["capacity"]
+    proofs = any("proof" in row for row in doc["rows"])
     lines = [
-        f"| architecture | variant | Cyclone V ALMs (of {cap['alms']:,}) | DSP (of {cap['dsp_blocks']}) | "
+        "| architecture | variant | " + ("proof (the core; this variant) | " if proofs else "") +
+        f"Cyclone V ALMs (of {cap['alms']:,}) | DSP (of {cap['dsp_blocks']}) | "
         f"M10K (of {cap['m10k_blocks']}) | ECP5 Fmax MHz | met at {doc['target_mhz']:g} MHz | ECP5 LUT4 / FF / "
         "MULT18 / DP16KD | P&R s |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | " + ("--- | " if proofs else "") + "--- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in doc["rows"]:
         e, r = row["estimate"], row["pnr"]
@@ -184,7 +235,8 @@ def markdown_table(doc: dict) -> str:
         else:
             pcol = [f"{r['fmax_mhz']:.1f}", "yes" if r["timing_met"] else "**no**",
                     f"{r['luts']:,} / {r['ffs']:,} / {r['dsps']} / {r['brams']}", f"{r['seconds']:.0f}"]
-        lines.append("| " + " | ".join([row["arch"], row["variant"], *ecol, *pcol]) + " |")
+        lines.append("| " + " | ".join([row["arch"], row["variant"], *([_proof_cell(row)] if proofs else []),
+                                        *ecol, *pcol]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -223,4 +275,8 @@ def add_commands(groups: dict, arch_help: str) -> None:
     s.add_argument("--no-estimate", action="store_true", help="with all: skip the Cyclone V (Yosys) estimate")
     s.add_argument("--cbs-seed", type=seed, default=0, help="with all: seed of the frozen variant's random CBS")
     s.add_argument("--markdown", metavar="OUT.md", help="with all: write the table as Markdown")
+    s.add_argument("--proofs", action="append", metavar="REPORT.json",
+                   help="with all: `vpld-hw prove --json` reports whose results join the table (a column per row: "
+                        "the core's proof and this variant's; repeatable, a later file wins; reports of other "
+                        "hardware than the shipped architecture's are left out)")
     s.set_defaults(func=cmd_pnr)
