@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,16 @@ def test_pnr_frozen_core_json_bitstream_cache_and_timing_failure(cli, tmp_path, 
     assert "Running router2" in log and set(re.findall(r"Routing (\d+) arcs", log)) == {"0"}
     assert r4["luts"] == r["luts"] and r4["ffs"] == r["ffs"]  # same netlist, routed differently
     assert r["options"]["router"] == "router1"
+
+    # the fit check reads a design's routed result whichever router made it, and names the router
+    frozen = CBS.from_json(resolve("hexapod-5-5"), json.loads(cbs.read_text()))
+    timing = lambda: next(f for f in fit.check(resolve("hexapod-5-5"), frozen=frozen, estimate="off").findings  # noqa: E731
+                          if f.what == "timing")
+    assert f"Fmax {r['fmax_mhz']:.1f} MHz" in timing().text and "router1" in timing().text
+    shutil.rmtree(fresh_cache / "pnr" / r["cache_key"][:2] / r["cache_key"])  # only router2's result left
+    t = timing()
+    assert t.verdict == ("met" if r4["timing_met"] else "fails") and f"Fmax {r4['fmax_mhz']:.1f} MHz" in t.text
+    assert "router2" in t.text and "cached" in t.rung
 
 
 def test_harness_drives_and_captures_every_port():
@@ -197,9 +208,8 @@ def test_gen_platform_uses_the_shipped_measurement(cli, tmp_path, fresh_cache):
 
 
 # the fixed-point architectures whose shipped (folded, pipelined) AXI EHW has a routed pass at 50 MHz in
-# vpld_hw/data/pnr_measured.json; the others' routing is not measured yet (charrec-f-52-78: 43.6 MHz after
-# placement; nav2wd-oa-f, nav2wd-oalf-f: not finished / not run; docs/ehw.md): issue 20 is open for them
-ROUTED_FIXED = ("nav2wd-lf-f", "melanoma-f-16-3")
+# vpld_hw/data/pnr_measured.json (router2; docs/ehw.md); charrec-f-52-78's routing is not measured yet
+ROUTED_FIXED = ("nav2wd-lf-f", "nav2wd-oa-f", "nav2wd-oalf-f", "melanoma-f-16-3")
 
 
 @pytest.mark.parametrize("name", sorted(shipped()))

@@ -83,6 +83,14 @@ def shipped(d: pnr.Design) -> dict[str, Any] | None:
     return None
 
 
+def _cached_pnr(arch: Architecture, bus: str, frozen: CBS | None, clock: float, d: pnr.Design) -> dict | None:
+    """A cached P&R of this design at the default target and seed, by either router: a finished one
+    first (router1, then router2), else whichever did not finish (for its placed estimate)."""
+    got = [r for r in (pnr.cached(arch, bus, frozen=frozen, freq_mhz=clock, d=d, router=rt) for rt in pnr.ROUTERS)
+           if r is not None]
+    return next((r for r in got if r.get("ok")), got[0] if got else None)
+
+
 def register_bound(arch: Architecture, bus: str, frozen: bool = False) -> int:
     """The registers the CBS alone needs: 2 x CBS bits behind a register file, 1 x for PIO, 0 frozen."""
     if frozen:
@@ -231,15 +239,16 @@ def check(arch: Architecture, bus: str = "axi", platform: str = "de10-nano", *, 
         rep.findings.append(Finding("ALMs", "fits", f"at least {_n(bound)} of {_n(alms)} (CBS registers; "
                                     f"Yosys estimate {why})", RUNG_BOUND))
     clock = pnr.platform_clock_mhz(platform)
-    routed, rsrc = pnr.cached(arch, bus, frozen=frozen, freq_mhz=clock, d=d), "cached"
+    routed, rsrc = _cached_pnr(arch, bus, frozen, clock, d), "cached"
     if routed is None and ship is not None and ship.get("pnr") is not None and ship.get("target_mhz") == clock:
         routed, rsrc = {**ship["pnr"], "target": ship["target"], "seed": ship["seed"]}, \
             "measured on this Verilog when shipped"
     if routed is not None and routed.get("ok"):
         met = bool(routed["timing_met"])
+        router = (routed.get("options") or {}).get("router", "router1")
         rep.findings.append(Finding("timing", "met" if met else "fails",
                                     f"Fmax {routed['fmax_mhz']:.1f} MHz against the {clock:g} MHz fabric clock "
-                                    f"({routed['target']}, seed {routed['seed']})", f"{RUNG_ROUTED}, {rsrc}"))
+                                    f"({routed['target']}, seed {routed['seed']}, {router})", f"{RUNG_ROUTED}, {rsrc}"))
     elif routed is not None and (routed.get("placed") or {}).get("fails"):
         pl = routed["placed"]
         rep.findings.append(Finding("timing", "fails", f"Fmax {pl['fmax_mhz']:.1f} MHz after placement against the "
