@@ -69,6 +69,9 @@ def test_pnr_frozen_core_json_bitstream_cache_and_timing_failure(cli, tmp_path, 
     assert data.startswith(b"\xff\x00") and b"LFE5U-85F" in data[:64] and b"\xff\xff\xbd\xb3" in data[:64]
     assert "Fmax" in stdout and "critical path" in stdout
     assert list(fresh_cache.glob("pnr/*/*/result.json"))
+    # the harness clock on the target's dedicated clock pad (the one cell placed by constraint)
+    log1 = (fresh_cache / "pnr" / r["cache_key"][:2] / r["cache_key"] / "nextpnr.log").read_text()
+    assert r["options"]["clock_pin"] == "G2" and "Placed 1 cells based on constraints" in log1
 
     # a repeat is read from the cache: same figures, no tool run
     code2, _, _ = cli("pnr", "hexapod-5-5", "--freeze", cbs, "--json", out)
