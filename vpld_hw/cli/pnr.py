@@ -179,9 +179,11 @@ def _proof_cell(row: dict) -> str:
     parts = []
     for t in ("core", row["variant"]):
         p = got.get(t)
-        parts.append(f"{t}: " + ("not proven" if p is None else
-                                 f"{p['status']}, {p['seconds']:.3g} s" + (" (in parts)" if "in parts" in p["method"]
-                                                                          else "")))
+        if p is None:
+            parts.append(f"{t}: not proven")
+            continue
+        sec = f"{p['seconds']:.3g}" if p["seconds"] < 1000 else f"{p['seconds']:,.0f}"
+        parts.append(f"{t}: {p['status']}, {sec} s" + (" (in parts)" if "in parts" in p["method"] else ""))
     return "; ".join(parts)
 
 
