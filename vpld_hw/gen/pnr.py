@@ -245,10 +245,9 @@ def _router(router: str) -> str:
 
 def _key(d: Design, harness: str, target: Target, freq: float, seed: int, router: str = "router1") -> str:
     h = hashlib.sha256()
-    # router1 adds nothing to the key, so the results cached before there was a choice stay found
     for part in (SCHEME, d.verilog, harness, json.dumps(tool_versions(), sort_keys=True), target.name,
                  target.device_flag, target.package, str(target.speed), target.lpf(), f"{freq:.6g}", str(seed),
-                 *(() if router == "router1" else (router,))):
+                 router):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
