@@ -243,16 +243,28 @@ def _random_script(rm, rng, n, unaligned):
     return ops
 
 
-@pytest.mark.parametrize("name, bus", [("hexapod-5-5", "axi"), ("hexapod-5-5", "avalon"), ("nav2wd-oa-f", "axi")])
+def _mirrored(name: str):
+    """A shipped architecture whose register file reads the CBS back from the LUT-RAM mirror
+    (``[hardware] cbs_mirror = true``; by size only charrec's CBS is large enough)."""
+    from dataclasses import replace
+
+    arch = resolve(name)
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=True))
+
+
+@pytest.mark.parametrize("name, bus", [("hexapod-5-5", "axi"), ("hexapod-5-5", "avalon"), ("nav2wd-oa-f", "axi"),
+                                       ("hexapod-5-5+mirror", "axi"), ("nav2wd-oa-f+mirror", "avalon")])
 def test_hardware_register_block_equals_the_fake(name, bus):
     """The same random script on the simulated hardware and on the driver's fake
     register file (the register semantics written in Python): every read's data
     and every response agree, including unmapped, read-only, unaligned and
-    partial-strobe accesses and commits with any value."""
+    partial-strobe accesses and commits with any value. ``+mirror``: the CBS read
+    back from the LUT-RAM mirror (lanes never written read 0, the last word's
+    bits past the CBS read 0), which must answer exactly as the shadow does."""
     from vpld_hw.cosim.runner import build, run_script
     from vpld_hw.driver.fake import FakeRegisterFile
 
-    arch = resolve(name)
+    arch = _mirrored(name.removesuffix("+mirror")) if name.endswith("+mirror") else resolve(name)
     rm = regmap_mod.build(arch, bus)
     ops = _random_script(rm, np.random.default_rng(2024), 400, unaligned=(bus == "axi"))
     hw = run_script(build(arch, "all"), ops, bus=bus)
@@ -266,6 +278,16 @@ def test_hardware_register_block_equals_the_fake(name, bus):
             resp = fake.transact_write(op["addr"], op["data"], op["strb"])
             assert got["resp"] == codes[resp], (i, op)
     assert len(hw) == len(ops)
+
+
+@pytest.mark.parametrize("bus", ["axi", "avalon"])
+def test_register_bus_smoke_with_the_cbs_mirror(bus):
+    """Configure, commit, evaluate and read the shadow back with the CBS mirror: the same answers."""
+    from vpld_hw.gen.regfile import mirrored
+
+    arch = _mirrored("hexapod-5-5")
+    assert mirrored(regmap_mod.build(arch, bus)) and not mirrored(regmap_mod.build(resolve("hexapod-5-5"), bus))
+    _register_bus_smoke(arch, bus)
 
 
 def test_register_bus_smoke_fixed_point():

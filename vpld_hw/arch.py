@@ -40,7 +40,7 @@ __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -95,6 +95,9 @@ class Hardware:
     time-multiplexed core of ``fold`` physical FABs that evaluate every layer's
     FABs, ``fold`` per clock, layer after layer, keeping every FAB's output in
     a register (:mod:`vpld_hw.gen.fold`): area for clocks per vector.
+    ``cbs_mirror`` (true / false; absent: by size, :func:`vpld_hw.gen.regfile.mirrored`):
+    the register file reads the CBS back from a LUT-RAM mirror instead of the
+    shadow flip-flops (:mod:`vpld_hw.gen.regfile`); what a read returns is the same.
     """
 
     pipeline: str = "layer"
@@ -102,6 +105,7 @@ class Hardware:
     frac_bits: int | None = None
     fe_stages: int = 0
     fold: int = 0
+    cbs_mirror: bool | None = None
 
     @property
     def fixed(self) -> bool:
@@ -148,6 +152,8 @@ class Hardware:
             out["fe_stages"] = self.fe_stages
         if self.fold:
             out["fold"] = self.fold
+        if self.cbs_mirror is not None:  # absent when chosen by size
+            out["cbs_mirror"] = self.cbs_mirror
         return out
 
 
@@ -186,6 +192,10 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             source=source, field="hardware.pipeline", value=pipeline, expected=" or ".join(map(repr, PIPELINES))
         )
     fold = _fold_from(data, pipeline, layers, source)
+    mirror = data.get("cbs_mirror")
+    if mirror is not None and not isinstance(mirror, bool):
+        raise VpldError(source=source, field="hardware.cbs_mirror", value=mirror,
+                        expected="true or false (absent: chosen by the CBS's size)")
     if datatype == "digital":
         if "fe_stages" in data:
             raise VpldError(
@@ -203,7 +213,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 value=data["qformat"],
                 expected="no qformat (it applies to float VPLDs only)",
             )
-        return Hardware(pipeline, fold=fold)
+        return Hardware(pipeline, fold=fold, cbs_mirror=mirror)
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):
@@ -233,7 +243,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             value=stages,
             expected='0 with pipeline = "combinational", or pipeline = "layer"',
         )
-    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold)
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror)
 
 
 @dataclass(frozen=True, eq=False)
@@ -564,6 +574,7 @@ class Architecture:
                 "qformat": self.hardware.qformat,
                 "fe_stages": self.hardware.fe_stages,
                 "fold": self.hardware.fold,
+                "cbs_mirror": self.hardware.cbs_mirror,
                 "latency": self.latency,
                 "clocks_per_vector": self.clocks_per_vector,
                 "hw_hash": self.hw_hash,

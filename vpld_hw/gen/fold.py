@@ -16,26 +16,31 @@ configuration (each physical FAB's fields are registered, selected one clock ahe
 drains S clocks before the next layer reads (the FE code travels down the FE's
 pipeline with its operands). Every FAB's output lands in a register (the
 *store*), which the next layer's multiplexers read; the last layer's registers
-are the outputs. Each clock, the physical FABs' configuration is selected out of
-the live CBS by the step counter into a register, a clock ahead. Their signal
-vector is every layer's inputs at once (the core's inputs, then each store but
-the last), so no step-decoded selection lies between the store and the
-multiplexers (charrec-f-52-78: 3,328 multiplexer inputs): each mux field is
-registered as the position of the layer's signal in that vector, and an
-out-of-range code as the position past its end, which reads 0 exactly as in the
-unfolded core (vpld_hw.cbs).
+are the outputs. Each clock, the physical FABs' configuration for the next clock is
+registered out of a *configuration ring* (below). Their signal vector is every
+layer's inputs at once (the core's inputs, then each store but the last), so no
+step-decoded selection lies between the store and the multiplexers
+(charrec-f-52-78: 3,328 multiplexer inputs): each mux field is registered as the
+position of the layer's signal in that vector, and an out-of-range code as the
+position past its end, which reads 0 exactly as in the unfolded core (vpld_hw.cbs).
 
-The live CBS stays the register file's flip-flops (double buffering and commit
-unchanged): the FE arithmetic is what the fold saves, and the per-step
-selection out of the CBS costs about what a block-RAM copy of it would need to
-be filled.
+The configuration ring: word j holds the fields of the FABs layer-step j computes
+(a slot per physical FAB, nearly the live CBS's own order). Clock 0 of a sequence,
+the first clock the live CBS of a commit is there, sends word 0 to the physical
+FABs and loads words 1.. into the ring; each later fetch takes the ring's head and
+shifts the ring by one word. So a fetch reads one word where it used to select
+each physical FAB's fields out of the whole live CBS, a funnel of 3,770 bits into
+4 x 33 on charrec-f-52-78 that nextpnr could not route. The live CBS itself stays
+the register file's flip-flops: double buffering, the one-clock commit and the read
+hold are unchanged (a block-RAM copy would need filling after each commit, which
+the one-clock commit does not allow).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value
+from amaranth.hdl import Array, Cat, Const, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -102,24 +107,39 @@ class FoldedCore(wiring.Component):
         total = sum(arch.layer_inputs)
         return starts, total, total.bit_length()
 
-    def _cfg(self, cbs: Value, l: int, i: int) -> Value:
-        """FAB ``i`` of layer ``l``'s fields, each mux field as the position of the signal it selects in the
-        physical FABs' signal vector (an out-of-range code: the position that reads 0)."""
+    def _slot(self, cbs: Value, l: int, i: int | None) -> Value:
+        """FAB ``i`` of layer ``l``'s fields as one physical FAB's slot of a configuration word: each mux
+        field as its raw code widened to the widest layer's, then the FE code (an idle slot: zeros). The
+        two mutants that rewrite one FAB's fields do it here, where the FAB is known."""
         arch, f = self.arch, self.fault
-        k, mb, q = arch.muxes, arch.mux_bits[l], arch.layer_inputs[l]
-        starts, total, wide = self.signals()
+        k, mb, top = arch.muxes, arch.mux_bits[l], max(arch.mux_bits)
+        if i is None:
+            return Const(0, k * top + arch.fe_bits)
         base = int(arch.field_offsets[arch.layer_start[l] + i][0])
         parts = []
         for j in range(k):
             sel = cbs[base + j * mb : base + (j + 1) * mb]
             if f is not None and f.kind == "mux-off-by-one" and (f.layer, f.fab, f.mux) == (l, i, j):
                 sel = (sel + 1)[:mb]
-            pos = sel + starts[l]
-            parts.append(_width(pos if (1 << mb) == q else Mux(sel < q, pos, total), wide))
+            parts.append(_width(sel, top))
         fe = cbs[base + k * mb : base + k * mb + arch.fe_bits]
         if f is not None and f.kind == "fe-swap" and (f.layer, f.fab) == (l, i):
             fe = Mux(fe == f.a, f.b, Mux(fe == f.b, f.a, fe))[: arch.fe_bits]
         return Cat(*parts, fe)
+
+    def _cfg(self, slot: Value, lay: Value) -> Value:
+        """A slot's fields as a physical FAB takes them in layer ``lay``: each mux field as the position of
+        the signal it selects in the signal vector (an out-of-range code: the position that reads 0)."""
+        arch = self.arch
+        k, top = arch.muxes, max(arch.mux_bits)
+        starts, total, wide = self.signals()
+        start = Array(Const(v, wide) for v in starts)[lay]
+        q = Array(Const(v, top + 1) for v in arch.layer_inputs)[lay]
+        parts = []
+        for j in range(k):
+            sel = slot[j * top : (j + 1) * top]
+            parts.append(_width(Mux(sel < q, sel + start, total), wide))
+        return Cat(*parts, slot[k * top :])
 
     def elaborate(self, platform):
         m = Module()
@@ -159,20 +179,38 @@ class FoldedCore(wiring.Component):
             m.submodules[f"fab{p}"] = fab
             m.d.comb += fab.src.eq(vector)
             fabs.append(fab)
-        # each physical FAB's fields for the next clock into a register (the selection out of the whole
-        # CBS gets a clock of its own)
-        cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg") for p, f in enumerate(fabs)]
+        # Each physical FAB's fields for the next clock into a register, out of a configuration ring: word j
+        # holds layer-step j's slots (the live CBS's fields of the FABs it computes, nearly in CBS order). In
+        # clock 0 of a sequence (the live CBS of a commit is there) word 0 goes to the FABs and words 1.. into
+        # the ring; each later fetch takes the ring's head and shifts it. So each fetch reads one word, never
+        # a selection out of the whole CBS (charrec-f-52-78's 3,770 bits into 4 x 33 did not route).
+        # (no reset: a sequence loads them before it reads them, and ~4,000 fewer flip-flops on the reset net)
+        cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg", reset_less=True) for p, f in enumerate(fabs)]
         for f, c in zip(fabs, cfgs):
             m.d.comb += f.cfg.eq(c)
+        words = [st for st in steps if st.layer is not None]
+        word = [lambda c, st=st: Cat(*(self._slot(c, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
+                for st in words]
+        ring = [Signal(len(word[0](cbs)), name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(words) - 1)]
+        first = step == 0
+        head = Signal(len(word[0](cbs)), name="cfg_head")
+        m.d.comb += head.eq(Mux(first, word[0](cbs), ring[0]) if ring else word[0](cbs))
+        lay = Signal(range(max(2, arch.n_layers)), name="cfg_layer")  # the layer of the step fetched for
+        fetch = Signal(name="cfg_fetch")
         with m.Switch(step):
             for k in range(len(steps) - 1):
                 nxt = steps[k + 1]
-                if nxt.layer is None:
-                    continue
-                with m.Case(k):
-                    for p, i in enumerate(nxt.fabs):
-                        if i is not None:
-                            m.d.sync += cfgs[p].eq(self._cfg(cbs, nxt.layer, i))
+                if nxt.layer is not None:
+                    with m.Case(k):
+                        m.d.comb += [lay.eq(nxt.layer), fetch.eq(1)]
+        slot_w = len(head) // n
+        with m.If(fetch):
+            for p, c in enumerate(cfgs):
+                m.d.sync += c.eq(self._cfg(head[p * slot_w : (p + 1) * slot_w], lay))
+            with m.If(first):
+                m.d.sync += [r.eq(word[j + 1](cbs)) for j, r in enumerate(ring)]
+            with m.Else():
+                m.d.sync += [a.eq(b) for a, b in zip(ring, ring[1:])]
         # the FE results into the store, FE-stages clocks after their FAB's clock
         with m.Switch(step):
             for k, st in enumerate(steps):

@@ -12,20 +12,40 @@ read-only register -> SLVERR (no effect), read of CONTROL -> 0, OKAY.
 Double buffering: CBS words land in the shadow; writing CONTROL bit 0 copies
 the whole shadow into the live CBS in one clock, so the core never sees half
 a configuration.
+
+A large CBS (more than :data:`MIRROR_WORDS` words) is read back from a *mirror*:
+a LUT RAM (ECP5 DPR16X4, Cyclone V MLAB) written by every CBS write exactly as
+the shadow is, read combinationally like every register, with one bit per byte
+lane written since reset (a reset clears the shadow, not a RAM: an unwritten
+lane reads 0, as the shadow's does). So the read multiplexer takes one RAM word
+instead of every shadow bit: charrec's 3,770 shadow bits funnelled into the 32
+read-data bits did not route on the ECP5 proxy. What a read returns is the same.
 """
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Signal
+from amaranth.hdl import Cat, Const, Module, Mux, Signal
 from amaranth.lib import wiring
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from .regmap import RESPONSES, RegMap
 
 
+MIRROR_WORDS = 64  # above this many CBS words (2,048 bits) the CBS is read back from a mirror (see the module)
+
+
+def mirrored(regmap: RegMap) -> bool:
+    """Whether this register file reads its CBS back from a LUT-RAM mirror (see the module): as
+    ``[hardware] cbs_mirror`` says, else above :data:`MIRROR_WORDS` CBS words."""
+    chosen = regmap.arch.hardware.cbs_mirror
+    return regmap.cbs_words > MIRROR_WORDS if chosen is None else chosen
+
+
 class RegisterFile(wiring.Component):
     def __init__(self, regmap: RegMap):
         self.regmap = regmap
+        self.mirror = mirrored(regmap)
         a = regmap.arch
         w = a.hardware.word_bits
         super().__init__(
@@ -96,13 +116,34 @@ class RegisterFile(wiring.Component):
         write = self.stb & self.we & ~unaligned
         commit = Signal()
         m.d.comb += self.commit.eq(commit)
+        rdata = Signal(32, name="reg_rdata")  # what the register Switch reads (a mirrored CBS word: not there)
+        if self.mirror:
+            n, base = rm.cbs_words, rm.cbs_base >> 2
+            word = Signal((n - 1).bit_length(), name="cbs_word")
+            in_cbs = Signal(name="cbs_access")
+            m.d.comb += [word.eq(self.addr[2:] - base), in_cbs.eq((self.addr[2:] >= base) & (self.addr[2:] < base + n))]
+            # a power-of-two depth: every address the word index can carry is a RAM word (the LUT RAM has
+            # them anyway), so no read is of a word past the memory
+            mem = m.submodules.cbs_mirror = Memory(shape=32, depth=1 << (n - 1).bit_length(), init=[])
+            wp, rp = mem.write_port(granularity=8), mem.read_port(domain="comb")
+            m.d.comb += [wp.addr.eq(word), wp.data.eq(self.wdata), rp.addr.eq(word),
+                         wp.en.eq(Mux(write & in_cbs, self.wstrb, 0))]
+            written = Signal(4 * n, name="cbs_lanes_written")  # reset clears it with the shadow
+            lanes = written.word_select(word, 4)
+            tail = a.cbs_bits - 32 * (n - 1)  # the last word's meaningful bits
+            width = Mux(word == n - 1, Const((1 << tail) - 1, 32), Const(0xFFFF_FFFF, 32))
+            mirror_read = rp.data & Cat(*(lanes[i].replicate(8) for i in range(4))) & width
+            m.d.comb += self.rdata.eq(Mux(in_cbs & ~unaligned, mirror_read, rdata))
+        else:
+            m.d.comb += self.rdata.eq(rdata)
         with m.If(unaligned):
-            m.d.comb += [self.rdata.eq(0), self.resp.eq(slverr)]
+            m.d.comb += [rdata.eq(0), self.resp.eq(slverr)]
         with m.Else():
             with m.Switch(self.addr[2:]):
                 for r in rm.registers:
                     with m.Case(r.offset >> 2):
-                        m.d.comb += self.rdata.eq(read_value(r))
+                        if not (self.mirror and r.group == "cbs"):
+                            m.d.comb += rdata.eq(read_value(r))
                         m.d.comb += self.resp.eq(okay)
                         with m.If(self.we & (r.access == "ro")):
                             m.d.comb += self.resp.eq(slverr)
@@ -115,10 +156,13 @@ class RegisterFile(wiring.Component):
                                     if lo < hi:
                                         with m.If(self.wstrb[lane]):
                                             m.d.sync += bits[lo:hi].eq(self.wdata[lo:hi])
+                                            if self.mirror and r.group == "cbs":
+                                                k = (r.offset - rm.cbs_base) >> 2
+                                                m.d.sync += written[4 * k + lane].eq(1)
                         if r.name == "CONTROL":
                             m.d.comb += commit.eq(write & self.wstrb[0] & self.wdata[0])
                 with m.Default():
-                    m.d.comb += [self.rdata.eq(0), self.resp.eq(decerr)]
+                    m.d.comb += [rdata.eq(0), self.resp.eq(decerr)]
         with m.If(commit):
             m.d.sync += [live.eq(shadow), commits.eq(commits + 1)]
 
@@ -157,4 +201,4 @@ class PioRegisters(wiring.Component):
         return m
 
 
-__all__ = ["RegisterFile", "PioRegisters"]
+__all__ = ["MIRROR_WORDS", "RegisterFile", "PioRegisters", "mirrored"]

@@ -1,0 +1,105 @@
+"""The register file's CBS mirror (``[hardware] cbs_mirror``) against the shadow read-back it replaces.
+
+Both register files, one reading the CBS back from the shadow flip-flops and one from the LUT-RAM
+mirror, take the same random access script clock by clock in the Amaranth simulator, resets
+included (a reset clears the shadow but not a RAM, so only the mirror's written-lane bits keep
+an unwritten lane reading 0): every clock's read data, response and live CBS must agree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from vpld_hw.arch import resolve
+from vpld_hw.gen import regmap as regmap_mod
+from vpld_hw.gen.regfile import MIRROR_WORDS, RegisterFile, mirrored
+
+
+def _with_mirror(name: str, on: bool):
+    arch = resolve(name)
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=on))
+
+
+def test_mirror_chosen_by_size_unless_the_architecture_says():
+    for name in ("charrec-d-52-78", "charrec-f-52-78"):
+        rm = regmap_mod.build(resolve(name), "axi")
+        assert rm.cbs_words > MIRROR_WORDS and mirrored(rm)
+        assert not mirrored(regmap_mod.build(_with_mirror(name, False), "axi"))
+    rm = regmap_mod.build(resolve("melanoma-d-16-9"), "axi")
+    assert rm.cbs_words <= MIRROR_WORDS and not mirrored(rm)
+    assert mirrored(regmap_mod.build(_with_mirror("melanoma-d-16-9", True), "axi"))
+
+
+def _script(rm, rng, n):
+    """Per clock: (reset, addr, stb, we, wdata, wstrb), biased to the CBS words and commits."""
+    cbs = [rm.cbs_base + 4 * k for k in range(rm.cbs_words)]
+    ops = []
+    for _ in range(n):
+        kind = rng.choice(["reset", "write", "read", "commit", "other"], p=[0.03, 0.4, 0.35, 0.07, 0.15])
+        addr = int(rng.choice(cbs))
+        if kind == "reset":
+            ops.append((1, addr, 0, 0, 0, 0))
+        elif kind == "write":
+            ops.append((0, addr, 1, 1, int(rng.integers(0, 1 << 32)), int(rng.choice([0xF, int(rng.integers(0, 16))]))))
+        elif kind == "commit":
+            ops.append((0, rm["CONTROL"].offset, 1, 1, 1, 0xF))
+        elif kind == "read":
+            ops.append((0, addr, 1, 0, 0, 0))
+        else:  # anywhere in the span, unaligned too
+            ops.append((0, int(rng.integers(0, rm.span)), 1, int(rng.integers(0, 2)), int(rng.integers(0, 1 << 32)), 0xF))
+    return ops
+
+
+def _run(arch, ops):
+    from amaranth.hdl import Module, ResetInserter, Signal
+    from amaranth.sim import Simulator
+
+    rf = RegisterFile(regmap_mod.build(arch, "axi"))
+    rst = Signal()
+    m = Module()
+    m.submodules.rf = ResetInserter(rst)(rf)
+    got = []
+
+    async def bench(ctx):
+        for reset, addr, stb, we, wdata, wstrb in ops:
+            ctx.set(rst, reset)
+            for s, v in ((rf.addr, addr), (rf.stb, stb), (rf.we, we), (rf.wdata, wdata), (rf.wstrb, wstrb)):
+                ctx.set(s, v)
+            got.append((ctx.get(rf.rdata), ctx.get(rf.resp), ctx.get(rf.cbs)))
+            await ctx.tick()
+
+    sim = Simulator(m)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return got
+
+
+@pytest.mark.parametrize("name", ["hexapod-5-5", "nav2wd-oa-f"])
+def test_mirror_reads_back_exactly_what_the_shadow_does(name):
+    shadow, mirror = _with_mirror(name, False), _with_mirror(name, True)
+    rm = regmap_mod.build(shadow, "axi")
+    assert shadow.cbs_bits % 32  # the last CBS word is partial: its bits past the CBS must read 0 too
+    ops = _script(rm, np.random.default_rng(11), 3000)
+    want, got = _run(shadow, ops), _run(mirror, ops)
+    assert len(want) == len(got) == len(ops)
+    arch_hash = rm["ARCH_HASH"].offset  # differs by design: cbs_mirror is part of the hw_hash
+    for i, (a, b) in enumerate(zip(want, got)):
+        assert a == b or (ops[i][1] == arch_hash and a[1:] == b[1:]), (i, ops[i], a, b)
+    # the script did what it is for: resets after writes, and CBS reads that saw non-zero data
+    cbs_reads = [w for op, w in zip(ops, want) if op[3] == 0 and op[1] >= rm.cbs_base and op[0] == 0]
+    assert sum(op[0] for op in ops) >= 20 and sum(r[0] != 0 for r in cbs_reads) > 100
+
+
+def test_mirrored_bus_top_proven():
+    """The bounded bus-top proof still holds with the mirror: the core sees exactly the CBS the
+    driver's sequence wrote and committed, and every output read answers (the RAM maps to flip-flops
+    in the proof; its power-of-two depth leaves no read of a word past it)."""
+    from vpld_hw.formal.prove import prove
+
+    rep = prove(_with_mirror("hexapod-5-5", True), core=False, buses=["axi"], cache=False)
+    (p,) = rep["proofs"]
+    assert rep["proven"] and p["target"] == "axi", rep
