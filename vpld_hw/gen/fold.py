@@ -17,23 +17,24 @@ drains S clocks before the next layer reads (the FE code travels down the FE's
 pipeline with its operands). Every FAB's output lands in a register (the
 *store*), which the next layer's multiplexers read; the last layer's registers
 are the outputs. Each clock, the physical FABs' configuration for the next clock is
-registered out of a *configuration ring* (below). Their signal vector is every
+registered out of a *configuration queue* (below). Their signal vector is every
 layer's inputs at once (the core's inputs, then each store but the last), so no
 step-decoded selection lies between the store and the multiplexers
 (charrec-f-52-78: 3,328 multiplexer inputs): each mux field is registered as the
 position of the layer's signal in that vector, and an out-of-range code as the
 position past its end, which reads 0 exactly as in the unfolded core (vpld_hw.cbs).
 
-The configuration ring: word j holds the fields of the FABs layer-step j computes
+The configuration queue: word j holds the fields of the FABs layer-step j computes
 (a slot per physical FAB, nearly the live CBS's own order). Clock 0 of a sequence,
 the first clock the live CBS of a commit is there, sends word 0 to the physical
-FABs and loads words 1.. into the ring; each later fetch takes the ring's head and
-shifts the ring by one word. So a fetch reads one word where it used to select
-each physical FAB's fields out of the whole live CBS, a funnel of 3,770 bits into
-4 x 33 on charrec-f-52-78 that nextpnr could not route. The live CBS itself stays
-the register file's flip-flops: double buffering, the one-clock commit and the read
-hold are unchanged (a block-RAM copy would need filling after each commit, which
-the one-clock commit does not allow).
+FABs and loads words 1.. into the queue; each later fetch takes the queue's head and
+shifts it by one word. So a fetch reads one word instead of selecting each physical
+FAB's fields out of the whole live CBS (a funnel of 3,770 bits into 4 x 33 on
+charrec-f-52-78): 5,300 fewer LUTs there, though not what kept it from routing (the
+register file's CBS read-back was; vpld_hw.gen.regfile mirrors it). The live CBS
+itself stays the register file's flip-flops: double buffering, the one-clock commit
+and the read hold are unchanged (a block-RAM copy would need filling after each
+commit, which the one-clock commit does not allow).
 """
 
 from __future__ import annotations
@@ -179,11 +180,12 @@ class FoldedCore(wiring.Component):
             m.submodules[f"fab{p}"] = fab
             m.d.comb += fab.src.eq(vector)
             fabs.append(fab)
-        # Each physical FAB's fields for the next clock into a register, out of a configuration ring: word j
-        # holds layer-step j's slots (the live CBS's fields of the FABs it computes, nearly in CBS order). In
-        # clock 0 of a sequence (the live CBS of a commit is there) word 0 goes to the FABs and words 1.. into
-        # the ring; each later fetch takes the ring's head and shifts it. So each fetch reads one word, never
-        # a selection out of the whole CBS (charrec-f-52-78's 3,770 bits into 4 x 33 did not route).
+        # Each physical FAB's fields for the next clock into a register, out of a configuration queue (the
+        # cfg_ring* registers): word j holds layer-step j's slots (the live CBS's fields of the FABs it
+        # computes, nearly in CBS order). In clock 0 of a sequence (the live CBS of a commit is there) word 0
+        # goes to the FABs and words 1.. into the queue; each later fetch takes its head and shifts it. So
+        # each fetch reads one word, never a selection out of the whole CBS (charrec-f-52-78: 3,770 bits
+        # into 4 x 33, 5,300 LUTs).
         # (no reset: a sequence loads them before it reads them, and ~4,000 fewer flip-flops on the reset net)
         cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg", reset_less=True) for p, f in enumerate(fabs)]
         for f, c in zip(fabs, cfgs):

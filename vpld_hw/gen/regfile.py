@@ -116,7 +116,9 @@ class RegisterFile(wiring.Component):
         write = self.stb & self.we & ~unaligned
         commit = Signal()
         m.d.comb += self.commit.eq(commit)
-        rdata = Signal(32, name="reg_rdata")  # what the register Switch reads (a mirrored CBS word: not there)
+        # what the register Switch reads; without a mirror that is the port itself (and the Verilog stays
+        # the one the shipped P&R figures were measured on)
+        rdata = Signal(32, name="reg_rdata") if self.mirror else self.rdata
         if self.mirror:
             n, base = rm.cbs_words, rm.cbs_base >> 2
             word = Signal((n - 1).bit_length(), name="cbs_word")
@@ -134,8 +136,6 @@ class RegisterFile(wiring.Component):
             width = Mux(word == n - 1, Const((1 << tail) - 1, 32), Const(0xFFFF_FFFF, 32))
             mirror_read = rp.data & Cat(*(lanes[i].replicate(8) for i in range(4))) & width
             m.d.comb += self.rdata.eq(Mux(in_cbs & ~unaligned, mirror_read, rdata))
-        else:
-            m.d.comb += self.rdata.eq(rdata)
         with m.If(unaligned):
             m.d.comb += [rdata.eq(0), self.resp.eq(slverr)]
         with m.Else():
