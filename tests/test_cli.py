@@ -22,6 +22,10 @@ def test_arch_show_json(cli):
 def test_arch_show_text_and_list(cli):
     code, out, _ = cli("arch", "show", "example-8-5")
     assert code == 0 and "CBS bits: 253" in out
+    assert "EHW: pipeline layer; LATENCY 2 clocks, 1 clock(s) per vector" in " ".join(out.split())
+    code, out, _ = cli("arch", "show", "charrec-d-52-78")  # folded, a register per FE, the CBS mirror
+    assert "fe_stages 1, fold 26; LATENCY 8 clocks, 8 clock(s) per vector; CBS read back (AXI, Avalon) from a " \
+           "LUT-RAM mirror" in " ".join(out.split())
     code, out, _ = cli("arch", "list", "--json")
     assert code == 0 and len(json.loads(out)) == 15
 

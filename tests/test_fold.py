@@ -28,8 +28,8 @@ def _arch(fold: int, table: str = "logic32", stages: int = 0, layers=(3, 4, 2)) 
     hw: dict = {"fold": fold}
     if table.startswith("arith"):
         hw["qformat"] = "Q4.11"
-        if stages:
-            hw["fe_stages"] = stages
+    if stages:
+        hw["fe_stages"] = stages
     return Architecture.build("tiny-fold", 5, list(layers), table, hardware=hw)
 
 
@@ -47,6 +47,9 @@ def test_option_latency_and_hashes():
     # the FE pipeline drains before the next layer reads: S more clocks per layer
     f = _arch(2, "arith21-clamp2", stages=3)
     assert f.latency == 1 + (2 + 3) + (2 + 3) + (1 + 3)
+    d = _arch(2, stages=1)  # a digital FE's register after its multiplexers: one clock per layer
+    assert d.latency == 1 + (2 + 1) + (2 + 1) + (1 + 1) and d.hardware.canonical()["fe_stages"] == 1
+    assert Architecture.build("tiny-fold", 5, [3, 4, 2], "logic32", hardware={"fe_stages": 1}).latency == 3 * 2
     # unfolded: one vector per clock, and the option absent from the identity when 0
     assert base.clocks_per_vector == 1 and "fold" not in base.hardware.canonical()
 
@@ -57,6 +60,10 @@ def test_option_latency_and_hashes():
     ({"fold": "2"}, r"hardware\.fold = '?2'?"),
     ({"fold": True}, r"hardware\.fold = True"),
     ({"fold": 2, "pipeline": "combinational"}, r"hardware\.fold = 2.*pipeline"),
+    # a digital FE takes one register between its multiplexers and its LUT, and only with the layer registers
+    ({"fold": 2, "fe_stages": 2}, r"hardware\.fe_stages = 2: .*expected 0 or 1"),
+    ({"fe_stages": True}, r"hardware\.fe_stages = True"),
+    ({"fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
 ])
 def test_option_bad_values(hw, match):
     with pytest.raises(VpldError, match=match):
@@ -145,6 +152,7 @@ def test_every_shipped_folded_core_equals_its_soft_model(name):
 
 
 @pytest.mark.parametrize("fold, table, stages", [(1, "logic32", 0), (2, "logic32", 0), (4, "logic32", 0),
+                                                 (2, "logic32", 1), (1, "logic32", 1),
                                                  (2, "arith21-clamp2", 0), (3, "arith21-clamp2", 3),
                                                  (2, "arith21-sigmoid", 6), (1, "arith21-relu", 2)])
 def test_folded_core_equals_soft_model_at_exactly_its_latency(fold, table, stages):
@@ -161,7 +169,7 @@ def test_folded_core_equals_soft_model_at_exactly_its_latency(fold, table, stage
     assert (early != want).any()
 
 
-@pytest.mark.parametrize("table, stages", [("logic32", 0), ("arith21-clamp2", 2)])
+@pytest.mark.parametrize("table, stages", [("logic32", 0), ("logic32", 1), ("arith21-clamp2", 2)])
 def test_a_start_during_a_sequence_restarts_it(table, stages):
     """A new input written while a sequence runs (the register file's next IN write) restarts it: the
     outputs answer the new input LATENCY clocks after the second start, nothing of the first is left."""
@@ -259,7 +267,7 @@ def test_every_fault_kind_is_covered():
 
 
 @needs_cxx
-@pytest.mark.parametrize("table, stages", [("logic32", 0), ("arith21-clamp2", 2)])
+@pytest.mark.parametrize("table, stages", [("logic32", 0), ("logic32", 1), ("arith21-clamp2", 2)])
 @pytest.mark.parametrize("fault", MUTANTS, ids=lambda f: f.kind)
 def test_mutation_is_caught_and_located(fault, table, stages):
     """The checker catches each injected fault in the folded core, and the diagnosis (the probe: each
@@ -300,10 +308,11 @@ def test_ehw_sim_evolution_identical_to_soft(tmp_path):
 # ----------------------------------------------------------------------------- proof
 
 
-def test_folded_digital_core_proven_and_every_mutant_refuted():
+@pytest.mark.parametrize("stages", [0, 1])
+def test_folded_digital_core_proven_and_every_mutant_refuted(stages):
     from vpld_hw.formal.prove import prove
 
-    arch = _arch(2)
+    arch = _arch(2, stages=stages)
     rep = prove(arch, cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and p["status"] == "proven", rep

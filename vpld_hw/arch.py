@@ -84,7 +84,9 @@ class Hardware:
     2 clocks for its 2 layers). ``qformat`` (float VPLDs only): the signed
     fixed-point format ``Qm.n`` of the hardware F-VPLD, 1 sign + m integer + n
     fraction bits, whose bit-exact soft model is :mod:`vpld_hw.fixed`.
-    ``fe_stages`` (fixed point with ``pipeline = "layer"`` only, default 0): a
+    ``fe_stages`` (``pipeline = "layer"`` only, default 0): a digital FE (a LUT) takes
+    0 or 1, 1 registering its multiplexers' outputs and its FE code before the LUT.
+    A fixed-point FE takes a
     balanced pipeline of that many clocks inside each FE: the saturated outputs of
     the first ``fe_stages`` shared multipliers are registered (with ``fe_stages`` =
     multipliers + 1 also the function's value, before the output function), every
@@ -197,13 +199,22 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
         raise VpldError(source=source, field="hardware.cbs_mirror", value=mirror,
                         expected="true or false (absent: chosen by the CBS's size)")
     if datatype == "digital":
-        if "fe_stages" in data:
+        stages = data.get("fe_stages", 0)
+        if not _is_int(stages) or not 0 <= stages <= 1:
             raise VpldError(
-                "a digital FE is one LUT",
+                "a digital FE is one LUT: at most a register between its multiplexers and the LUT",
                 source=source,
                 field="hardware.fe_stages",
-                value=data["fe_stages"],
-                expected="no fe_stages (it applies to fixed-point float VPLDs only)",
+                value=stages,
+                expected="0 or 1 (1: the multiplexers' outputs and the FE code registered)",
+            )
+        if stages and pipeline != "layer":
+            raise VpldError(
+                "an FE pipeline needs the layer registers (a one-vector-per-clock core)",
+                source=source,
+                field="hardware.fe_stages",
+                value=stages,
+                expected='0 with pipeline = "combinational", or pipeline = "layer"',
             )
         if "qformat" in data:
             raise VpldError(
@@ -213,7 +224,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 value=data["qformat"],
                 expected="no qformat (it applies to float VPLDs only)",
             )
-        return Hardware(pipeline, fold=fold, cbs_mirror=mirror)
+        return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror)
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):

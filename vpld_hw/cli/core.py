@@ -35,6 +35,15 @@ def cmd_arch_show(args: argparse.Namespace) -> int:
     con.print(t)
     con.print(f"CBS bits: {arch.cbs_bits}   search space: {arch.search_space} (log10 {arch.search_space_log10:.3f})")
     con.print(f"hash: {arch.hash}")
+    hw = summary["hardware"]
+    how = [f"pipeline {hw['pipeline']}"] + ([hw["qformat"]] if hw["qformat"] else [])
+    how += [f"{k} {hw[k]}" for k in ("fe_stages", "fold") if hw[k]]
+    from ..gen.regfile import mirrored
+    from ..gen.regmap import build as build_regmap
+
+    mirror = "from a LUT-RAM mirror" if mirrored(build_regmap(arch, "axi")) else "from the shadow flip-flops"
+    con.print(f"EHW: {', '.join(how)}; LATENCY {hw['latency']} clocks, {hw['clocks_per_vector']} "
+              f"clock(s) per vector; CBS read back (AXI, Avalon) {mirror}")
     if arch.thesis:
         figures = ", ".join(f"{k} {v}" for k, v in arch.thesis.items() if k != "reference")
         con.print(f"thesis ({arch.thesis.get('reference', '')}): {figures or '-'}")

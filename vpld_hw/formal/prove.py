@@ -1067,7 +1067,8 @@ def prove(
             raise VpldError(field="--fe-code", value=c, expected=f"an FE code 0..{(1 << arch.fe_bits) - 1}")
     if not (core or buses or freeze is not None):
         raise VpldError("nothing to prove", field="targets", expected="the core, a --bus or --freeze")
-    if arch.hardware.fe_stages and (core or freeze is not None):
+    # (a folded core's proof holds a start and compares after LATENCY: its FE pipeline is no matter)
+    if arch.hardware.fe_stages and ((core and not arch.hardware.fold) or freeze is not None):
         raise VpldError(
             "the reference netlist has no FE pipeline yet: a core (or frozen export) with [hardware] fe_stages "
             "is sampled by `vpld-hw cosim check`, not proven",

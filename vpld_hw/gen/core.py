@@ -90,6 +90,13 @@ class FAB(wiring.Component):
             m.d.comb += fe_sel.eq(Mux(raw == f.a, f.b, Mux(raw == f.b, f.a, raw)))
         if not hw.fixed:
             minterm = Cat(*ops)
+            if hw.fe_stages:  # the multiplexers' outputs and the FE code registered before the LUT
+                mq, fq = Signal(k, name="minterm_q"), Signal(arch.fe_bits, name="fe_sel_q")
+                m.d.sync += mq.eq(minterm)
+                if self.frozen is None:
+                    m.d.sync += fq.eq(fe_sel)
+                    fe_sel = fq
+                minterm = mq
             if self.frozen is None:
                 m.d.comb += self.y.eq(_lut_const(arch).bit_select(Cat(minterm, fe_sel), 1))
             elif fe_sel < arch.table.size:
