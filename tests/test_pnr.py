@@ -210,16 +210,7 @@ def test_gen_platform_uses_the_shipped_measurement(cli, tmp_path, fresh_cache):
     assert fit.shipped(other) is None
 
 
-# Issue 20's one gap, measured: charrec-f-52-78 folded to 2 routes on the ECP5 proxy at 45.8 MHz (its
-# 3,770-bit CBS's write decode fans out over the shadow, live and queue flip-flops; docs/ehw.md). strict:
-# the day a shipped figure passes, this mark must go.
-_KNOWN_TIMING_FAILURES = {
-    "charrec-f-52-78": "routed at 45.8 MHz against 50: the CBS write decode's fan-out (issue 20 open)",
-}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=_KNOWN_TIMING_FAILURES[n], strict=True))
-                                  if n in _KNOWN_TIMING_FAILURES else n for n in sorted(shipped())])
+@pytest.mark.parametrize("name", sorted(shipped()))
 def test_every_shipped_architecture_passes_the_strict_fit_check(name, fresh_cache):
     """Issue 20: every shipped architecture, with the [hardware] settings it ships with, fits the
     DE10-Nano behind AXI (the `gen --platform de10-nano` default) and has a routed pass at 50 MHz,
@@ -229,17 +220,9 @@ def test_every_shipped_architecture_passes_the_strict_fit_check(name, fresh_cach
     alms = next(f for f in rep.findings if f.what == "ALMs")
     assert alms.verdict == "fits" and "measured on this Verilog when shipped" in alms.rung, alms
     timing = next(f for f in rep.findings if f.what == "timing")
-    assert timing.verdict == "met" and "measured on this Verilog when shipped" in timing.rung, timing
+    assert timing.verdict == "met" and "routed" in timing.rung, timing
+    assert "measured on this Verilog when shipped" in timing.rung, timing
     assert not rep.problems, [(f.what, f.verdict, f.text) for f in rep.problems]
-
-
-def test_the_known_timing_failure_is_refused_by_strict(fresh_cache):
-    """What the xfail above stands for, asserted: the shipped charrec-f-52-78 fits but fails timing
-    with a routed figure, so `--strict` would refuse it (not a "not checked" pass)."""
-    rep = fit.check(resolve("charrec-f-52-78"), "axi", estimate="cached")
-    timing = next(f for f in rep.findings if f.what == "timing")
-    assert timing.verdict == "fails" and "45.8" in timing.text and "routed" in timing.rung, timing
-    assert [f.what for f in rep.problems] == ["timing"]
 
 
 @pytest.mark.slow
