@@ -61,9 +61,31 @@ def test_option_bad_values(hw, match):
         Architecture.build("tiny-f", 4, [3, 2], table, hardware=hw)
 
 
-def test_option_refused_for_digital():
-    with pytest.raises(VpldError, match=r"hardware\.fe_stages = 1: .*expected no fe_stages"):
-        Architecture.build("tiny-d", 4, [2, 2], "logic32", hardware={"fe_stages": 1})
+def test_option_for_digital_is_one_register_at_most():
+    with pytest.raises(VpldError, match=r"hardware\.fe_stages = 2: .*expected 0 or 1"):
+        Architecture.build("tiny-d", 4, [2, 2], "logic32", hardware={"fe_stages": 2})
+    a = Architecture.build("tiny-d", 4, [2, 2], "logic32", hardware={"fe_stages": 1})
+    assert a.latency == 2 * 2 and a.hash == Architecture.build("tiny-d", 4, [2, 2], "logic32").hash
+
+
+@pytest.mark.parametrize("frozen", [False, True])
+def test_digital_fe_register_streams_at_exactly_its_latency(frozen):
+    """A digital FE's register (fe_stages = 1, unfolded): one vector per clock, bit-identical to
+    SoftVPLD read LATENCY clocks after it went in, not one clock earlier; the frozen export too."""
+    from vpld_hw.gen.core import Core
+    from vpld_hw.gen.top import FrozenEHW
+    from vpld_hw.soft import SoftVPLD
+
+    arch = Architecture.build("tiny-d", 5, [4, 3], "logic32", hardware={"fe_stages": 1})
+    rng = np.random.default_rng(9)
+    cfgs = [CBS.random(arch, rng) for _ in range(1 if frozen else 6)]
+    x = rng.integers(0, 2, size=(12, arch.inputs))
+    want = SoftVPLD(arch).evaluate(np.stack([c.flat for c in cfgs]), x)
+    dut = (lambda: FrozenEHW(arch, cfgs[0].flat.tolist())) if frozen else (lambda: Core(arch))
+    got = _stream(dut(), arch, cfgs, x, arch.latency, frozen=frozen) & 1  # 1-bit words: unpack reads 1 as -1
+    assert got.shape == want.shape and (got == want).all()
+    early = _stream(dut(), arch, cfgs, x, arch.latency - 1, frozen=frozen) & 1
+    assert (early != want).any()
 
 
 def _stream(dut, arch: Architecture, cfgs, x, read_at: int, frozen: bool = False):
