@@ -208,14 +208,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 value=stages,
                 expected="0 or 1 (1: the multiplexers' outputs and the FE code registered)",
             )
-        if stages and pipeline != "layer":
-            raise VpldError(
-                "an FE pipeline needs the layer registers (a one-vector-per-clock core)",
-                source=source,
-                field="hardware.fe_stages",
-                value=stages,
-                expected='0 with pipeline = "combinational", or pipeline = "layer"',
-            )
+        _stages_need_layers(stages, pipeline, source)
         if "qformat" in data:
             raise VpldError(
                 "a digital VPLD has 1-bit signals",
@@ -246,6 +239,12 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             + (f", {slots + 2} also the sigmoid's ROM outputs" if table.output == "sigmoid" else "")
             + f", {fe_stages_operands(table)} also the FE's operands, up to {top} also each multiplier's operands)",
         )
+    _stages_need_layers(stages, pipeline, source)
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror)
+
+
+def _stages_need_layers(stages: int, pipeline: str, source: str | None) -> None:
+    """An FE pipeline (digital or fixed point) is only for a core with the layer registers."""
     if stages and pipeline != "layer":
         raise VpldError(
             "an FE pipeline needs the layer registers (a one-vector-per-clock core)",
@@ -254,7 +253,6 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             value=stages,
             expected='0 with pipeline = "combinational", or pipeline = "layer"',
         )
-    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror)
 
 
 @dataclass(frozen=True, eq=False)

@@ -190,13 +190,12 @@ class FoldedCore(wiring.Component):
         cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg", reset_less=True) for p, f in enumerate(fabs)]
         for f, c in zip(fabs, cfgs):
             m.d.comb += f.cfg.eq(c)
-        words = [st for st in steps if st.layer is not None]
-        word = [lambda c, st=st: Cat(*(self._slot(c, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
-                for st in words]
-        ring = [Signal(len(word[0](cbs)), name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(words) - 1)]
+        word = [Cat(*(self._slot(cbs, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
+                for st in steps if st.layer is not None]
+        ring = [Signal(len(word[0]), name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(word) - 1)]
         first = step == 0
-        head = Signal(len(word[0](cbs)), name="cfg_head")
-        m.d.comb += head.eq(Mux(first, word[0](cbs), ring[0]) if ring else word[0](cbs))
+        head = Signal(len(word[0]), name="cfg_head")
+        m.d.comb += head.eq(Mux(first, word[0], ring[0]) if ring else word[0])
         lay = Signal(range(max(2, arch.n_layers)), name="cfg_layer")  # the layer of the step fetched for
         fetch = Signal(name="cfg_fetch")
         with m.Switch(step):
@@ -210,7 +209,7 @@ class FoldedCore(wiring.Component):
             for p, c in enumerate(cfgs):
                 m.d.sync += c.eq(self._cfg(head[p * slot_w : (p + 1) * slot_w], lay))
             with m.If(first):
-                m.d.sync += [r.eq(word[j + 1](cbs)) for j, r in enumerate(ring)]
+                m.d.sync += [r.eq(word[j + 1]) for j, r in enumerate(ring)]
             with m.Else():
                 m.d.sync += [a.eq(b) for a, b in zip(ring, ring[1:])]
         # the FE results into the store, FE-stages clocks after their FAB's clock
