@@ -164,6 +164,8 @@ BAD = [
     ("qformat on digital", _toml(GOOD, '[hardware]\nqformat = "Q4.11"\n'), "hardware.qformat = 'Q4.11': a digital VPLD"),
     ("bad qformat", _toml({**GOOD, "fe_table": "arith21-relu", "datatype": "float"}, '[hardware]\nqformat = "Q20.20"\n'),
      "hardware.qformat = 'Q20.20': expected 'Qm.n'"),
+    ("read stages 2", _toml(GOOD, "[hardware]\nread_stages = 2\n"), "hardware.read_stages = 2: expected 0 or 1"),
+    ("read stages bool", _toml(GOOD, "[hardware]\nread_stages = true\n"), "hardware.read_stages = True: expected 0 or 1"),
 ]
 
 

@@ -243,28 +243,37 @@ def _random_script(rm, rng, n, unaligned):
     return ops
 
 
-def _mirrored(name: str):
+def _mirrored(name: str, read_stages: int = 0):
     """A shipped architecture whose register file reads the CBS back from the LUT-RAM mirror
-    (``[hardware] cbs_mirror = true``; by size only charrec's CBS is large enough)."""
+    (``[hardware] cbs_mirror = true``; by size only charrec's CBS is large enough), its read
+    multiplexer staged if asked (``read_stages``)."""
     from dataclasses import replace
 
     arch = resolve(name)
-    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=True))
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=True, read_stages=read_stages))
+
+
+def _variant(name: str):
+    """``NAME``, ``NAME+mirror`` or ``NAME+mirror+staged``."""
+    base, *extra = name.split("+")
+    return _mirrored(base, read_stages=int("staged" in extra)) if extra else resolve(base)
 
 
 @pytest.mark.parametrize("name, bus", [("hexapod-5-5", "axi"), ("hexapod-5-5", "avalon"), ("nav2wd-oa-f", "axi"),
-                                       ("hexapod-5-5+mirror", "axi"), ("nav2wd-oa-f+mirror", "avalon")])
+                                       ("hexapod-5-5+mirror", "axi"), ("nav2wd-oa-f+mirror", "avalon"),
+                                       ("hexapod-5-5+mirror+staged", "axi"), ("hexapod-5-5+mirror+staged", "avalon")])
 def test_hardware_register_block_equals_the_fake(name, bus):
     """The same random script on the simulated hardware and on the driver's fake
     register file (the register semantics written in Python): every read's data
     and every response agree, including unmapped, read-only, unaligned and
     partial-strobe accesses and commits with any value. ``+mirror``: the CBS read
     back from the LUT-RAM mirror (lanes never written read 0, the last word's
-    bits past the CBS read 0), which must answer exactly as the shadow does."""
+    bits past the CBS read 0), which must answer exactly as the shadow does. ``+staged``: a register
+    inside the read multiplexer (``read_stages = 1``), the adapters waiting one clock per read."""
     from vpld_hw.cosim.runner import build, run_script
     from vpld_hw.driver.fake import FakeRegisterFile
 
-    arch = _mirrored(name.removesuffix("+mirror")) if name.endswith("+mirror") else resolve(name)
+    arch = _variant(name)
     rm = regmap_mod.build(arch, bus)
     ops = _random_script(rm, np.random.default_rng(2024), 400, unaligned=(bus == "axi"))
     hw = run_script(build(arch, "all"), ops, bus=bus)

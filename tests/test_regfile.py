@@ -1,4 +1,5 @@
-"""The register file's CBS mirror (``[hardware] cbs_mirror``) against the shadow read-back it replaces.
+"""The register file's CBS mirror (``[hardware] cbs_mirror``) against the shadow read-back it replaces,
+and its staged read (``[hardware] read_stages = 1``) against the one-clock read.
 
 Both register files, one reading the CBS back from the shadow flip-flops and one from the LUT-RAM
 mirror, take the same random access script clock by clock in the Amaranth simulator, resets
@@ -18,9 +19,9 @@ from vpld_hw.gen import regmap as regmap_mod
 from vpld_hw.gen.regfile import MIRROR_WORDS, RegisterFile, mirrored
 
 
-def _with_mirror(name: str, on: bool):
+def _with_mirror(name: str, on: bool, read_stages: int = 0):
     arch = resolve(name)
-    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=on))
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=on, read_stages=read_stages))
 
 
 def test_mirror_chosen_by_size_unless_the_architecture_says():
@@ -68,7 +69,7 @@ def _run(arch, ops):
             ctx.set(rst, reset)
             for s, v in ((rf.addr, addr), (rf.stb, stb), (rf.we, we), (rf.wdata, wdata), (rf.wstrb, wstrb)):
                 ctx.set(s, v)
-            got.append((ctx.get(rf.rdata), ctx.get(rf.resp), ctx.get(rf.cbs)))
+            got.append((ctx.get(rf.rdata), ctx.get(rf.resp), ctx.get(rf.cbs), ctx.get(rf.settling)))
             await ctx.tick()
 
     sim = Simulator(m)
@@ -94,12 +95,70 @@ def test_mirror_reads_back_exactly_what_the_shadow_does(name):
     assert sum(op[0] for op in ops) >= 20 and sum(r[0] != 0 for r in cbs_reads) > 100
 
 
-def test_mirrored_bus_top_proven():
-    """The bounded bus-top proof still holds with the mirror: the core sees exactly the CBS the
-    driver's sequence wrote and committed, and every output read answers (the RAM maps to flip-flops
-    in the proof; its power-of-two depth leaves no read of a word past it)."""
+@pytest.mark.parametrize("read_stages", [0, 1])
+def test_mirrored_bus_top_proven(read_stages):
+    """The bounded bus-top proof still holds with the mirror (and with the staged read): the core
+    sees exactly the CBS the driver's sequence wrote and committed, and every output read answers
+    (the RAM maps to flip-flops in the proof; its power-of-two depth leaves no read of a word past it)."""
     from vpld_hw.formal.prove import prove
 
-    rep = prove(_with_mirror("hexapod-5-5", True), core=False, buses=["axi"], cache=False)
+    rep = prove(_with_mirror("hexapod-5-5", True, read_stages), core=False, buses=["axi"], cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and p["target"] == "axi", rep
+
+
+def _held_script(rm, rng, n):
+    """Like :func:`_script` over every register group (IN writes start the core's settling), each
+    read held for 1-3 clocks (after a write up to LATENCY + 3) as a bus adapter holds an address while
+    it waits."""
+    words = [r.offset for r in rm.registers]
+    ins = [r.offset for r in rm.registers if r.group == "in"]
+    ops = []
+    while len(ops) < n:
+        kind = rng.choice(["reset", "write", "in", "read", "commit", "other"], p=[0.02, 0.2, 0.1, 0.5, 0.05, 0.13])
+        addr = int(rng.choice(words))
+        if kind == "reset":
+            op = (1, addr, 0, 0, 0, 0)
+        elif kind in ("write", "in"):
+            addr = int(rng.choice(ins)) if kind == "in" else addr
+            op = (0, addr, 1, 1, int(rng.integers(0, 1 << 32)), int(rng.choice([0xF, int(rng.integers(0, 16))])))
+        elif kind == "commit":
+            op = (0, rm["CONTROL"].offset, 1, 1, 1, 0xF)
+        elif kind == "read":  # half of them of a word written before (so a read sees data)
+            wrote = [o[1] for o in ops[-200:] if o[3]]
+            addr = int(rng.choice(wrote)) if wrote and rng.random() < 0.5 else addr
+            op = (0, addr, int(rng.integers(0, 2)), 0, 0, 0)  # a read needs no strobe
+        else:
+            op = (0, int(rng.integers(0, rm.span)), 1, int(rng.integers(0, 2)), int(rng.integers(0, 1 << 32)), 0xF)
+        # the first read after a write may outwait a settling core
+        hold = 1 if op[3] else int(rng.integers(1, 4 + (rm.arch.latency if ops and ops[-1][3] else 0)))
+        ops += [op] * hold
+    return ops[:n]
+
+
+@pytest.mark.parametrize("name, mirror", [("hexapod-5-5", False), ("hexapod-5-5", True), ("nav2wd-oa-f", True),
+                                          ("charrec-f-52-78", True)])
+def test_staged_read_answers_what_the_one_clock_read_does(name, mirror):
+    """``read_stages = 1``: every clock the staged register file says it has answered (``settling``
+    low), its read data is the one-clock register file's in that clock; and it says so exactly when
+    the address was the same in the clock before, no write went in then and the core had settled
+    (so an adapter waits one clock per new address, never more). Responses and the live CBS agree
+    every clock."""
+    one, staged = _with_mirror(name, mirror), _with_mirror(name, mirror, read_stages=1)
+    rm = regmap_mod.build(one, "axi")
+    ops = _held_script(rm, np.random.default_rng(5), 3000)
+    want, got = _run(one, ops), _run(staged, ops)
+    arch_hash = rm["ARCH_HASH"].offset  # differs by design: read_stages is part of the hw_hash
+    answered = 0
+    for i, (a, b) in enumerate(zip(want, got)):
+        assert a[1:3] == b[1:3], (i, ops[i])
+        if ops[i][0]:
+            continue  # in the clock reset is held, what every register's output shows is the old state
+        prev = ops[i - 1] if i else None
+        fresh = (prev is not None and prev[0] == 0 and prev[1] == ops[i][1]
+                 and not (prev[2] and prev[3]) and not want[i - 1][3])
+        assert b[3] == (a[3] or not fresh), (i, ops[i], prev, a, b)
+        if not b[3]:
+            answered += 1
+            assert a[0] == b[0] or ops[i][1] == arch_hash, (i, ops[i], a, b)
+    assert answered > 300 and sum(g[0] != 0 for g in got if not g[3]) > 50  # the script read, and saw data

@@ -40,7 +40,7 @@ __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror", "read_stages"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -100,6 +100,10 @@ class Hardware:
     ``cbs_mirror`` (true / false; absent: by size, :func:`vpld_hw.gen.regfile.mirrored`):
     the register file reads the CBS back from a LUT-RAM mirror instead of the
     shadow flip-flops (:mod:`vpld_hw.gen.regfile`); what a read returns is the same.
+    ``read_stages`` (0 or 1, default 0): 1 puts a register inside the register file's read
+    multiplexer, so a bus read answers one clock later (the adapters wait for it as they wait
+    for a settling core); for a register file too wide to read in one 50 MHz clock. Values
+    are unchanged; a PIO design has no register file and ignores it.
     """
 
     pipeline: str = "layer"
@@ -108,6 +112,7 @@ class Hardware:
     fe_stages: int = 0
     fold: int = 0
     cbs_mirror: bool | None = None
+    read_stages: int = 0
 
     @property
     def fixed(self) -> bool:
@@ -156,6 +161,8 @@ class Hardware:
             out["fold"] = self.fold
         if self.cbs_mirror is not None:  # absent when chosen by size
             out["cbs_mirror"] = self.cbs_mirror
+        if self.read_stages:  # absent when 0, as fe_stages
+            out["read_stages"] = self.read_stages
         return out
 
 
@@ -198,6 +205,10 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
     if mirror is not None and not isinstance(mirror, bool):
         raise VpldError(source=source, field="hardware.cbs_mirror", value=mirror,
                         expected="true or false (absent: chosen by the CBS's size)")
+    read_stages = data.get("read_stages", 0)
+    if not _is_int(read_stages) or not 0 <= read_stages <= 1:
+        raise VpldError(source=source, field="hardware.read_stages", value=read_stages,
+                        expected="0 or 1 (1: a register inside the register file's read multiplexer)")
     if datatype == "digital":
         stages = data.get("fe_stages", 0)
         if not _is_int(stages) or not 0 <= stages <= 1:
@@ -217,7 +228,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 value=data["qformat"],
                 expected="no qformat (it applies to float VPLDs only)",
             )
-        return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror)
+        return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror, read_stages=int(read_stages))
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):
@@ -240,7 +251,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             + f", {fe_stages_operands(table)} also the FE's operands, up to {top} also each multiplier's operands)",
         )
     _stages_need_layers(stages, pipeline, source)
-    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror)
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror, int(read_stages))
 
 
 def _stages_need_layers(stages: int, pipeline: str, source: str | None) -> None:
@@ -584,6 +595,7 @@ class Architecture:
                 "fe_stages": self.hardware.fe_stages,
                 "fold": self.hardware.fold,
                 "cbs_mirror": self.hardware.cbs_mirror,
+                "read_stages": self.hardware.read_stages,
                 "latency": self.latency,
                 "clocks_per_vector": self.clocks_per_vector,
                 "hw_hash": self.hw_hash,

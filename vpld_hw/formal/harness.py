@@ -35,7 +35,7 @@ Two modes:
   not OKAY, if the core's CBS and inputs are not the free CBS and inputs (or
   its reset is high) in each of the LATENCY+1 clocks before a read samples its
   output, if a read word is not the word of the core's output in the clock
-  before the read beat (PIO: ``pio_y`` is not the core's output, from LATENCY
+  before the read beat (``read_stages = 1``: two clocks before; PIO: ``pio_y`` is not the core's output, from LATENCY
   clocks after the commit on), or if the sequence has not finished in time.
   With the core proof (the generated core equals the reference for every
   input sequence) this gives the end-to-end claim, at the cost of the bus logic
@@ -85,10 +85,13 @@ def _ports(arch: Architecture) -> tuple[int, int, int]:
     return arch.cbs_bits, arch.inputs * w, arch.outputs * w
 
 
-def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str) -> list[str]:
+def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str, read_stages: int = 0) -> list[str]:
     cb, xb, yb = _ports(arch)
     if mode == "transparent":
         lat = arch.latency
+        # a staged read (read_stages) registers the output that many clocks earlier
+        older = [f"  reg [{yb - 1}:0] y_prev{i} = 0;" for i in range(read_stages)]
+        chain = ["probe_y", *(f"y_prev{i}" for i in range(read_stages))]
         check = [
             f"  wire [{cb - 1}:0] probe_cbs;",
             f"  wire [{xb - 1}:0] probe_x;",
@@ -98,8 +101,10 @@ def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str) -> list
             "  wire match = step != 0 && probe_cbs == cbs_q && probe_x == x_q" + (" && !probe_rst;" if lat else ";"),
             "  reg [15:0] stable = 0;  // consecutive clocks, up to the last one, in which the core saw the free values",
             "  always @(posedge clk) stable <= !match ? 16'd0 : stable == 16'hffff ? stable : stable + 16'd1;",
+            *older,
             f"  reg [{yb - 1}:0] y_prev = 0;",
-            "  always @(posedge clk) y_prev <= probe_y;",
+            *(f"  always @(posedge clk) {dst} <= {src};" for dst, src in
+              zip([*(f"y_prev{i}" for i in range(read_stages)), "y_prev"], chain)),
         ]
     else:
         check = [f"  {ref} reference (.cbs(cbs_q), .x(x_q), .y(y_ref));"]
@@ -172,8 +177,9 @@ def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Ha
     ow = _bits(n_ops + 1)
     ab = rm.addr_bits
     writes = sum(o[0] for o in ops)
-    steps = 3 * writes + (3 + latency) * (n_ops - writes) + latency + 6
-    lines = _head(arch, ref, [f"output [{32 * len(outs) - 1}:0] got", "output done", "output [3:0] why"], mode)
+    steps = 3 * writes + (3 + latency + arch.hardware.read_stages) * (n_ops - writes) + latency + 6
+    stages = arch.hardware.read_stages
+    lines = _head(arch, ref, [f"output [{32 * len(outs) - 1}:0] got", "output done", "output [3:0] why"], mode, stages)
     lines += [
         f"  reg [{ow - 1}:0] op = 0;",
         "  reg [1:0] ph = 0;",
@@ -202,7 +208,7 @@ def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Ha
         lines += _axi(dut, ab)
     else:
         lines += _avalon(dut, ab)
-    unsettled = f"rd_beat && stable <= 16'd{latency}" if mode == "transparent" else "1'b0"
+    unsettled = f"rd_beat && stable <= 16'd{latency + stages}" if mode == "transparent" else "1'b0"
     lines += [
         f"  wire unsettled = {unsettled};  // the core's inputs were not the free values long enough",
         "  wire bad_now = bad_resp || bad_data || unsettled;",

@@ -7,7 +7,9 @@ address), ``we``, ``wdata``, ``wstrb`` with ``stb`` high; ``rdata`` and
 at the clock edge. Reads have no side effects, so an adapter may look at
 ``rdata``/``resp`` of a write to learn its response. The response rules are the
 regmap's: unaligned -> SLVERR, unmapped -> DECERR (reads 0), write to a
-read-only register -> SLVERR (no effect), read of CONTROL -> 0, OKAY.
+read-only register -> SLVERR (no effect), read of CONTROL -> 0, OKAY. With
+``[hardware] read_stages = 1`` ``rdata`` answers one clock after the address, and
+``settling`` says when (:meth:`RegisterFile._staged_read`).
 
 Double buffering: CBS words land in the shadow; writing CONTROL bit 0 copies
 the whole shadow into the live CBS in one clock, so the core never sees half
@@ -32,6 +34,7 @@ from amaranth.lib.wiring import In, Out
 from .regmap import RESPONSES, RegMap
 
 
+READ_GROUP_WORDS = 16  # a staged read (read_stages = 1) registers one word of every 16 before choosing among them
 MIRROR_WORDS = 64  # above this many CBS words (2,048 bits) the CBS is read back from a mirror (see the module)
 
 
@@ -118,7 +121,8 @@ class RegisterFile(wiring.Component):
         m.d.comb += self.commit.eq(commit)
         # what the register Switch reads; without a mirror that is the port itself (and the Verilog stays
         # the one the shipped P&R figures were measured on)
-        rdata = Signal(32, name="reg_rdata") if self.mirror else self.rdata
+        staged = bool(hw.read_stages)
+        rdata = Signal(32, name="reg_rdata") if (self.mirror and not staged) else self.rdata
         if self.mirror:
             n, base = rm.cbs_words, rm.cbs_base >> 2
             word = Signal((n - 1).bit_length(), name="cbs_word")
@@ -135,14 +139,15 @@ class RegisterFile(wiring.Component):
             tail = a.cbs_bits - 32 * (n - 1)  # the last word's meaningful bits
             width = Mux(word == n - 1, Const((1 << tail) - 1, 32), Const(0xFFFF_FFFF, 32))
             mirror_read = rp.data & Cat(*(lanes[i].replicate(8) for i in range(4))) & width
-            m.d.comb += self.rdata.eq(Mux(in_cbs & ~unaligned, mirror_read, rdata))
+            if not staged:
+                m.d.comb += self.rdata.eq(Mux(in_cbs & ~unaligned, mirror_read, rdata))
         with m.If(unaligned):
-            m.d.comb += [rdata.eq(0), self.resp.eq(slverr)]
+            m.d.comb += [*([] if staged else [rdata.eq(0)]), self.resp.eq(slverr)]
         with m.Else():
             with m.Switch(self.addr[2:]):
                 for r in rm.registers:
                     with m.Case(r.offset >> 2):
-                        if not (self.mirror and r.group == "cbs"):
+                        if not (self.mirror and r.group == "cbs") and not staged:
                             m.d.comb += rdata.eq(read_value(r))
                         m.d.comb += self.resp.eq(okay)
                         with m.If(self.we & (r.access == "ro")):
@@ -162,11 +167,12 @@ class RegisterFile(wiring.Component):
                         if r.name == "CONTROL":
                             m.d.comb += commit.eq(write & self.wstrb[0] & self.wdata[0])
                 with m.Default():
-                    m.d.comb += [rdata.eq(0), self.resp.eq(decerr)]
+                    m.d.comb += [*([] if staged else [rdata.eq(0)]), self.resp.eq(decerr)]
         with m.If(commit):
             m.d.sync += [live.eq(shadow), commits.eq(commits + 1)]
 
         latency = a.latency
+        busy = Const(0, 1)  # the core has not yet answered the last IN write or commit
         if latency:
             settle = Signal(range(latency + 1), name="settle")
             in_write = Signal()
@@ -175,10 +181,51 @@ class RegisterFile(wiring.Component):
                 m.d.sync += settle.eq(latency)
             with m.Elif(settle != 0):
                 m.d.sync += settle.eq(settle - 1)
-            m.d.comb += self.settling.eq(settle != 0)
+            busy = settle != 0
+            if not staged:
+                m.d.comb += self.settling.eq(busy)
             if hw.fold:
                 m.d.comb += self.start.eq(commit | in_write)
+        if staged:
+            self._staged_read(m, rm, read_value, busy, mirror_read if self.mirror else None,
+                              in_cbs if self.mirror else None)
         return m
+
+    def _staged_read(self, m, rm, read_value, busy, mirror_read, in_cbs):
+        """``[hardware] read_stages = 1``: the read multiplexer with a register inside it. Every clock
+        each group of :data:`READ_GROUP_WORDS` words registers the word the address selects in it (and
+        the mirror its word); after the register the group the registered address names is chosen. So
+        a read answers one clock after its address was presented, and ``settling`` (which every adapter
+        already waits on) stays high until it has: the address was the same in the clock before, no
+        write went in then and the core had settled. What a read returns is unchanged."""
+        g = READ_GROUP_WORDS.bit_length() - 1
+        at = Signal(rm.addr_bits, name="read_addr_q")
+        fresh = Signal(name="read_fresh_q")
+        m.d.sync += [at.eq(self.addr), fresh.eq(~(self.stb & self.we) & ~busy)]
+        groups: dict[int, list] = {}
+        for r in rm.registers:
+            if not (self.mirror and r.group == "cbs"):
+                groups.setdefault((r.offset >> 2) >> g, []).append(r)
+        staged = {}
+        for gi, regs in groups.items():
+            q = staged[gi] = Signal(32, name=f"read_group{gi}_q")
+            with m.Switch(self.addr[2 : 2 + g]):
+                for r in regs:
+                    with m.Case((r.offset >> 2) & (READ_GROUP_WORDS - 1)):
+                        m.d.sync += q.eq(read_value(r))
+                with m.Default():
+                    m.d.sync += q.eq(0)
+        chosen = Signal(32, name="read_group")
+        with m.Switch(at[2 + g :]):
+            for gi, q in staged.items():
+                with m.Case(gi):
+                    m.d.comb += chosen.eq(q)
+        if mirror_read is not None:
+            mirror_q, in_cbs_q = Signal(32, name="read_mirror_q"), Signal(name="read_cbs_q")
+            m.d.sync += [mirror_q.eq(mirror_read), in_cbs_q.eq(in_cbs)]
+            chosen = Mux(in_cbs_q, mirror_q, chosen)
+        m.d.comb += [self.rdata.eq(Mux(at[:2] != 0, 0, chosen)),
+                     self.settling.eq(busy | ~fresh | (at != self.addr))]
 
 
 class PioRegisters(wiring.Component):
@@ -201,4 +248,4 @@ class PioRegisters(wiring.Component):
         return m
 
 
-__all__ = ["MIRROR_WORDS", "RegisterFile", "PioRegisters", "mirrored"]
+__all__ = ["MIRROR_WORDS", "READ_GROUP_WORDS", "RegisterFile", "PioRegisters", "mirrored"]

@@ -155,6 +155,7 @@ class RegMap:
             "pipeline": hw.pipeline,
             "fe_stages": hw.fe_stages,
             "fold": hw.fold,
+            "read_stages": hw.read_stages,  # 1: a bus read answers a clock later (vpld_hw.gen.regfile)
             "latency": a.latency,
             "clocks_per_vector": a.clocks_per_vector,
             "windows": {
