@@ -95,16 +95,16 @@ def test_mirror_reads_back_exactly_what_the_shadow_does(name):
     assert sum(op[0] for op in ops) >= 20 and sum(r[0] != 0 for r in cbs_reads) > 100
 
 
-@pytest.mark.parametrize("read_stages", [0, 1])
-def test_mirrored_bus_top_proven(read_stages):
+@pytest.mark.parametrize("bus, read_stages", [("axi", 0), ("axi", 1), ("avalon", 1)])
+def test_mirrored_bus_top_proven(bus, read_stages):
     """The bounded bus-top proof still holds with the mirror (and with the staged read): the core
     sees exactly the CBS the driver's sequence wrote and committed, and every output read answers
     (the RAM maps to flip-flops in the proof; its power-of-two depth leaves no read of a word past it)."""
     from vpld_hw.formal.prove import prove
 
-    rep = prove(_with_mirror("hexapod-5-5", True, read_stages), core=False, buses=["axi"], cache=False)
+    rep = prove(_with_mirror("hexapod-5-5", True, read_stages), core=False, buses=[bus], cache=False)
     (p,) = rep["proofs"]
-    assert rep["proven"] and p["target"] == "axi", rep
+    assert rep["proven"] and p["target"] == bus, rep
 
 
 def _held_script(rm, rng, n):

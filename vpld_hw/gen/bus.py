@@ -134,19 +134,24 @@ class AxiSlave(wiring.Component):
 
 
 class AvalonSlave(wiring.Component):
-    def __init__(self, addr_bits: int):
+    def __init__(self, addr_bits: int, *, staged_read: bool = False):
         self.addr_bits = addr_bits
+        self.staged_read = staged_read
         super().__init__({**_bus_members(avalon_ports(addr_bits)), **access_port(addr_bits)})
 
     def elaborate(self, platform):
         m = Module()
         both = self.read & self.write
+        # A write waits only with read high as well, so its strobe is write & ~read either way. A staged
+        # read's settling compares the address with the last one: the strobe, and with it every CBS
+        # write enable, must not wait for that compare (it took charrec-f below 50 MHz behind Avalon).
+        stb = self.write & ~self.read if self.staged_read else self.write & ~both & ~self.waitrequest
         m.d.comb += [
-            # the only wait: a read while the pipelined core settles
+            # the only wait: a read while the pipelined core settles (or a staged read answers)
             self.waitrequest.eq(self.read & self.reg_settling),
             self.reg_addr.eq(Cat(Const(0, 2), self.address)),
             self.reg_we.eq(self.write),
-            self.reg_stb.eq(self.write & ~both & ~self.waitrequest),
+            self.reg_stb.eq(stb),
             self.reg_wdata.eq(self.writedata),
             self.reg_wstrb.eq(self.byteenable),
         ]

@@ -67,7 +67,8 @@ class EHW(wiring.Component):
 
             adapter = m.submodules.bus = UartBridge(rm)
         else:
-            adapter = m.submodules.bus = AxiSlave(rm.addr_bits) if rm.bus == "axi" else AvalonSlave(rm.addr_bits)
+            adapter = m.submodules.bus = (AxiSlave(rm.addr_bits) if rm.bus == "axi" else
+                                          AvalonSlave(rm.addr_bits, staged_read=bool(rm.arch.hardware.read_stages)))
         connect_access(m, adapter, regs)
         for p in self.port_list:
             if p.interface in ("clock", "reset"):
