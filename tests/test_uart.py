@@ -271,12 +271,17 @@ def _compare(hw, fake, steps):
             assert h.get(key) == f.get(key), (i, why, key)
 
 
-def test_uart_bridge_cosim_equals_the_software_bridge():
+@pytest.mark.parametrize("read_stages", [0, 1])
+def test_uart_bridge_cosim_equals_the_software_bridge(read_stages):
     """The generated top (core, register file, UART bridge) under Verilator, driven by UartBus
     through a bit-level serial line: random batches (bursts, errors mid-batch, frames aborted
     behind them), every kind of bad frame, and a VpldDriver evaluation, byte for byte the
-    software bridge's answers."""
+    software bridge's answers; also with a staged register-file read (``read_stages = 1``, the
+    bridge waiting a clock per read)."""
+    from dataclasses import replace
+
     arch = resolve("hexapod-5-5")
+    arch = replace(arch, hardware=replace(arch.hardware, read_stages=read_stages)) if read_stages else arch
     rm = regmap_mod.build(arch, "uart", uart=regmap_mod.uart_link(SIM_BAUD))
     rng = np.random.default_rng(2026)
     batches = [{"batch": b} for b in _random_batches(rm, rng, 36, 25)]

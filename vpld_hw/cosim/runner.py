@@ -21,7 +21,7 @@ import shutil
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -248,7 +248,7 @@ def run_uart(b: Build, steps: list[dict[str, Any]], *, quiet_bytes: int = 64) ->
         plan = Path(tmp) / "plan.json"
         result = Path(tmp) / "result.json"
         plan.write_text(json.dumps({"link": rm["uart"], "clock_ns": round(1e9 / rm["uart"]["clock_hz"]),
-                                    "arch": b.arch.name, "regmap": rm, "steps": steps,
+                                    "arch": b.arch.name, "hardware": asdict(b.arch.hardware), "regmap": rm, "steps": steps,
                                     "quiet_bytes": quiet_bytes}))
         with environ(env):
             xml = get_runner("verilator").test(

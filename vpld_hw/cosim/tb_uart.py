@@ -262,10 +262,13 @@ async def uart(dut):
 
 @bridge
 def _make_driver(bus: UartBus, plan: dict):
-    from ..arch import resolve
+    from dataclasses import replace
+
+    from ..arch import Hardware, resolve
     from ..driver.vpld import VpldDriver
 
-    arch = resolve(plan["arch"])
+    # the build's [hardware] options, which may differ from the shipped file's (the driver checks hw_hash)
+    arch = replace(resolve(plan["arch"]), hardware=Hardware(**plan["hardware"]))
     return VpldDriver(bus, plan["regmap"], arch=arch)
 
 

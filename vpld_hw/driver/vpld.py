@@ -84,7 +84,7 @@ MAX_BATCH_OPS = 1 << 13  # bigger batches cost more Python time per op (measured
 _ID_HINTS = {
     "MAGIC": "no VPLD component answers at this address (wrong base/offset, or the FPGA is not configured)",
     "VERSION": "the FPGA's register block speaks another register-map version; regenerate the bitstream or the driver",
-    "ARCH_HASH": "the FPGA holds another architecture or other [hardware] options (pipeline, Q format, fe_stages)",
+    "ARCH_HASH": "the FPGA holds another architecture or other [hardware] options (pipeline, Q format, fe_stages, fold, ...)",
     "CBS_BITS": "the FPGA's CBS has another length: another architecture",
     "N_INPUTS": "the FPGA's VPLD has another number of inputs",
     "N_OUTPUTS": "the FPGA's VPLD has another number of outputs",
