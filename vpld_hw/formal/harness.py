@@ -89,9 +89,9 @@ def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str, read_st
     cb, xb, yb = _ports(arch)
     if mode == "transparent":
         lat = arch.latency
-        # a staged read (read_stages) registers the output that many clocks earlier
-        older = [f"  reg [{yb - 1}:0] y_prev{i} = 0;" for i in range(read_stages)]
-        chain = ["probe_y", *(f"y_prev{i}" for i in range(read_stages))]
+        # a staged read (read_stages) registers the output that many clocks earlier: y_prev is the
+        # output 1 + read_stages clocks before, through y_prev0 ..
+        delayed = [*(f"y_prev{i}" for i in range(read_stages)), "y_prev"]
         check = [
             f"  wire [{cb - 1}:0] probe_cbs;",
             f"  wire [{xb - 1}:0] probe_x;",
@@ -101,10 +101,8 @@ def _head(arch: Architecture, ref: str, extra_out: list[str], mode: str, read_st
             "  wire match = step != 0 && probe_cbs == cbs_q && probe_x == x_q" + (" && !probe_rst;" if lat else ";"),
             "  reg [15:0] stable = 0;  // consecutive clocks, up to the last one, in which the core saw the free values",
             "  always @(posedge clk) stable <= !match ? 16'd0 : stable == 16'hffff ? stable : stable + 16'd1;",
-            *older,
-            f"  reg [{yb - 1}:0] y_prev = 0;",
-            *(f"  always @(posedge clk) {dst} <= {src};" for dst, src in
-              zip([*(f"y_prev{i}" for i in range(read_stages)), "y_prev"], chain)),
+            *(f"  reg [{yb - 1}:0] {d} = 0;" for d in delayed),
+            *(f"  always @(posedge clk) {d} <= {src};" for d, src in zip(delayed, ["probe_y", *delayed])),
         ]
     else:
         check = [f"  {ref} reference (.cbs(cbs_q), .x(x_q), .y(y_ref));"]
@@ -177,8 +175,8 @@ def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Ha
     ow = _bits(n_ops + 1)
     ab = rm.addr_bits
     writes = sum(o[0] for o in ops)
-    steps = 3 * writes + (3 + latency + arch.hardware.read_stages) * (n_ops - writes) + latency + 6
     stages = arch.hardware.read_stages
+    steps = 3 * writes + (3 + latency + stages) * (n_ops - writes) + latency + 6
     lines = _head(arch, ref, [f"output [{32 * len(outs) - 1}:0] got", "output done", "output [3:0] why"], mode, stages)
     lines += [
         f"  reg [{ow - 1}:0] op = 0;",

@@ -145,6 +145,7 @@ class AvalonSlave(wiring.Component):
         # A write waits only with read high as well, so its strobe is write & ~read either way. A staged
         # read's settling compares the address with the last one: the strobe, and with it every CBS
         # write enable, must not wait for that compare (it took charrec-f below 50 MHz behind Avalon).
+        # Without a staged read the expression stays as it was: the shipped P&R figures are of that Verilog.
         stb = self.write & ~self.read if self.staged_read else self.write & ~both & ~self.waitrequest
         m.d.comb += [
             # the only wait: a read while the pipelined core settles (or a staged read answers)
