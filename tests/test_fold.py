@@ -24,12 +24,14 @@ from vpld_hw.soft import SoftVPLD
 needs_cxx = pytest.mark.skipif(shutil.which("g++") is None or shutil.which("make") is None, reason="no C++ toolchain")
 
 
-def _arch(fold: int, table: str = "logic32", stages: int = 0, layers=(3, 4, 2)) -> Architecture:
+def _arch(fold: int, table: str = "logic32", stages: int = 0, layers=(3, 4, 2), replicate: int = 0) -> Architecture:
     hw: dict = {"fold": fold}
     if table.startswith("arith"):
         hw["qformat"] = "Q4.11"
     if stages:
         hw["fe_stages"] = stages
+    if replicate:
+        hw["replicate"] = replicate
     return Architecture.build("tiny-fold", 5, list(layers), table, hardware=hw)
 
 
@@ -64,10 +66,24 @@ def test_option_latency_and_hashes():
     ({"fold": 2, "fe_stages": 2}, r"hardware\.fe_stages = 2: .*expected 0 or 1"),
     ({"fe_stages": True}, r"hardware\.fe_stages = True"),
     ({"fe_stages": 1, "pipeline": "combinational"}, r"hardware\.fe_stages = 1.*pipeline"),
+    # register replication: copies of a folded core's select fields, at most one per bit of a signal
+    ({"replicate": 1}, r"hardware\.replicate = 1: register replication .*: expected 0 without hardware\.fold"),
+    ({"fold": 2, "replicate": 2}, r"hardware\.replicate = 2: expected an integer 0\.\.1: .* 1-bit signal"),
+    ({"fold": 2, "replicate": 17, "qformat": "Q4.11"}, r"hardware\.replicate = 17: expected an integer 0\.\.16"),
+    ({"fold": 2, "replicate": True}, r"hardware\.replicate = True"),
 ])
 def test_option_bad_values(hw, match):
+    table = "arith21-clamp2" if "qformat" in hw else "logic32"
     with pytest.raises(VpldError, match=match):
-        Architecture.build("tiny-fold", 5, [3, 4, 2], "logic32", hardware=hw)
+        Architecture.build("tiny-fold", 5, [3, 4, 2], table, hardware=hw)
+
+
+def test_replicate_changes_the_ehw_not_the_function():
+    a, r = _arch(2, "arith21-clamp2", 2), _arch(2, "arith21-clamp2", 2, replicate=4)
+    assert r.hash == a.hash and r.hw_hash != a.hw_hash and r.latency == a.latency
+    assert "replicate" not in a.hardware.canonical() and r.hardware.canonical()["replicate"] == 4
+    assert r.summary()["hardware"]["replicate"] == 4
+    assert r.hardware.unfolded().replicate == 0  # a frozen export has no physical FABs to replicate for
 
 
 # ----------------------------------------------------------------------------- the core, simulated
@@ -151,14 +167,16 @@ def test_every_shipped_folded_core_equals_its_soft_model(name):
     assert (got == _want(arch, cfgs, x)).all()
 
 
-@pytest.mark.parametrize("fold, table, stages", [(1, "logic32", 0), (2, "logic32", 0), (4, "logic32", 0),
-                                                 (2, "logic32", 1), (1, "logic32", 1),
-                                                 (2, "arith21-clamp2", 0), (3, "arith21-clamp2", 3),
-                                                 (2, "arith21-sigmoid", 6), (1, "arith21-relu", 2)])
-def test_folded_core_equals_soft_model_at_exactly_its_latency(fold, table, stages):
+@pytest.mark.parametrize("fold, table, stages, replicate", [
+    (1, "logic32", 0, 0), (2, "logic32", 0, 0), (4, "logic32", 0, 0), (2, "logic32", 1, 0), (1, "logic32", 1, 0),
+    (2, "arith21-clamp2", 0, 0), (3, "arith21-clamp2", 3, 0), (2, "arith21-sigmoid", 6, 0), (1, "arith21-relu", 2, 0),
+    # replicate: the step token with 1, 3 (uneven shares of the 16 bits) or 16 select copies (one per bit)
+    (2, "logic32", 1, 1), (1, "arith21-relu", 2, 3), (2, "arith21-clamp2", 0, 16),
+])
+def test_folded_core_equals_soft_model_at_exactly_its_latency(fold, table, stages, replicate):
     """Bit-identical to the soft model LATENCY clocks after the start and not one clock earlier
     (then some outputs still belong to the previous vector): the latency is what is reported."""
-    arch = _arch(fold, table, stages)
+    arch = _arch(fold, table, stages, replicate=replicate)
     rng = np.random.default_rng(fold * 10 + stages)
     cfgs = [CBS.random(arch, rng) for _ in range(4)]
     x = _inputs(arch, rng, 6)
@@ -169,11 +187,13 @@ def test_folded_core_equals_soft_model_at_exactly_its_latency(fold, table, stage
     assert (early != want).any()
 
 
-@pytest.mark.parametrize("table, stages", [("logic32", 0), ("logic32", 1), ("arith21-clamp2", 2)])
-def test_a_start_during_a_sequence_restarts_it(table, stages):
+@pytest.mark.parametrize("table, stages, replicate", [("logic32", 0, 0), ("logic32", 1, 0), ("arith21-clamp2", 2, 0),
+                                                     ("arith21-clamp2", 2, 4)])
+def test_a_start_during_a_sequence_restarts_it(table, stages, replicate):
     """A new input written while a sequence runs (the register file's next IN write) restarts it: the
-    outputs answer the new input LATENCY clocks after the second start, nothing of the first is left."""
-    arch = _arch(2, table, stages)
+    outputs answer the new input LATENCY clocks after the second start, nothing of the first is left
+    (with replicate, the step token starts over as the counter does)."""
+    arch = _arch(2, table, stages, replicate=replicate)
     rng = np.random.default_rng(3)
     cfgs = [CBS.random(arch, rng) for _ in range(3)]
     x = _inputs(arch, rng, 3)
@@ -281,6 +301,45 @@ def test_mutation_is_caught_and_located(fault, table, stages):
 
 
 @needs_cxx
+def test_replicated_core_checked_and_a_mutant_located():
+    """The Verilog of a replicated folded core (4 select copies, the step token) through Verilator and
+    the AXI bus: no mismatch with every model, full coverage; a mux fault, which reaches the FAB through
+    every copy, is caught and named."""
+    from vpld_hw.cosim.check import check
+
+    arch = _arch(2, "arith21-clamp2", 2, replicate=4)
+    rep = check(arch, bus="axi", vectors=1500, seed=3, per_config=4, model="all")
+    assert rep["mismatches"] == 0, rep.get("first_mismatch")
+    assert rep["coverage"]["mux_values"]["fraction"] == 1.0 and rep["coverage"]["fe_functions"]["fraction"] == 1.0
+    fault = MUTANTS[1]
+    rep = check(arch, bus="axi", vectors=600, seed=2, per_config=4, model="all", fault=fault)
+    assert rep["mismatches"] > 0
+    d = rep["first_mismatch"]["diagnosis"]
+    assert (d["layer"], d["fab"], d["field"]) == WHERE[fault.kind], d["message"]
+
+
+def test_replicated_select_copies_survive_synthesis(tmp_path):
+    """Yosys merges equal flip-flops; the copies marked preserve are kept (vpld_hw.gen.synth.keep_preserved),
+    so the estimate and the routing see them: without the mark the same Verilog loses the copies."""
+    from vpld_hw.gen import synth
+    from vpld_hw.gen.emit import verilog
+    from vpld_hw.gen.fold import FoldedCore
+
+    arch = _arch(2, "arith21-clamp2", 2, replicate=4)
+    top, text = verilog(arch, "axi")
+    assert synth.preserves(text)
+    kept, plain = tmp_path / "kept.v", tmp_path / "plain.v"
+    kept.write_text(text)
+    plain.write_text(text.replace("(* preserve = 1 *)", ""))
+    a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
+    assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
+    _, _, wide = FoldedCore(arch).signals()
+    copies = arch.hardware.fold * (arch.hardware.replicate - 1) * arch.muxes * wide
+    # (a few more: bits of the first copy Yosys would otherwise merge with one another)
+    assert copies <= a["ffs"] - b["ffs"] < copies + arch.hardware.fold * arch.muxes * wide
+
+
+@needs_cxx
 def test_ehw_sim_evolution_identical_to_soft(tmp_path):
     """The GA with the folded EHW in its loop (the example task's VPLD 8-5 folded to 3 physical FABs,
     through the CLI and the fast bus master): the same runs as on the soft VPLD."""
@@ -308,11 +367,13 @@ def test_ehw_sim_evolution_identical_to_soft(tmp_path):
 # ----------------------------------------------------------------------------- proof
 
 
-@pytest.mark.parametrize("stages", [0, 1])
-def test_folded_digital_core_proven_and_every_mutant_refuted(stages):
+@pytest.mark.parametrize("stages, replicate", [(0, 0), (1, 0), (1, 1)])
+def test_folded_digital_core_proven_and_every_mutant_refuted(stages, replicate):
+    """From any state of the core's registers (with replicate, any bits in the step token: an earlier
+    sequence's token runs ahead of the new one), a start gives the reference's outputs LATENCY later."""
     from vpld_hw.formal.prove import prove
 
-    arch = _arch(2, stages=stages)
+    arch = _arch(2, stages=stages, replicate=replicate)
     rep = prove(arch, cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and p["status"] == "proven", rep

@@ -40,7 +40,7 @@ __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror", "read_stages"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror", "read_stages", "replicate"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -104,6 +104,11 @@ class Hardware:
     multiplexer, so a bus read answers one clock later (the adapters wait for it as they wait
     for a settling core); for a register file too wide to read in one 50 MHz clock. Values
     are unchanged; a PIO design has no register file and ignores it.
+    ``replicate`` (folded cores only, default 0 = off; 1 .. the signal's bits): register
+    replication for the folded core's widest fan-outs (:mod:`vpld_hw.gen.fold`): each physical
+    FAB's multiplexer select fields in ``replicate`` copies, each steering its own share of
+    the signals' bits, and every store entry's write enable its own flip-flop of a one-hot
+    step token instead of a decode of the step counter. Values and clocks are unchanged.
     """
 
     pipeline: str = "layer"
@@ -113,6 +118,7 @@ class Hardware:
     fold: int = 0
     cbs_mirror: bool | None = None
     read_stages: int = 0
+    replicate: int = 0
 
     @property
     def fixed(self) -> bool:
@@ -151,7 +157,7 @@ class Hardware:
 
     def unfolded(self) -> "Hardware":
         """The same options without the fold (a frozen export is never folded: it holds one FE per FAB)."""
-        return replace(self, fold=0)
+        return replace(self, fold=0, replicate=0)
 
     def canonical(self) -> dict:
         out = {"pipeline": self.pipeline, "qformat": self.qformat}
@@ -163,6 +169,8 @@ class Hardware:
             out["cbs_mirror"] = self.cbs_mirror
         if self.read_stages:  # absent when 0, as fe_stages
             out["read_stages"] = self.read_stages
+        if self.replicate:
+            out["replicate"] = self.replicate
         return out
 
 
@@ -228,7 +236,8 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 value=data["qformat"],
                 expected="no qformat (it applies to float VPLDs only)",
             )
-        return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror, read_stages=int(read_stages))
+        return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror, read_stages=int(read_stages),
+                        replicate=_replicate_from(data, fold, 1, source))
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):
@@ -251,7 +260,22 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
             + f", {fe_stages_operands(table)} also the FE's operands, up to {top} also each multiplier's operands)",
         )
     _stages_need_layers(stages, pipeline, source)
-    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror, int(read_stages))
+    word = 1 + int(m[1]) + int(m[2])
+    return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror, int(read_stages),
+                    _replicate_from(data, fold, word, source))
+
+
+def _replicate_from(data: Mapping, fold: int, word: int, source: str | None) -> int:
+    """``[hardware] replicate``: 0 (off), or 1 .. the signal's bits copies of a folded core's select fields."""
+    rep = data.get("replicate", 0)
+    if not _is_int(rep) or not 0 <= rep <= word:
+        raise VpldError(source=source, field="hardware.replicate", value=rep,
+                        expected=f"an integer 0..{word}: copies of each physical FAB's select fields, at most one "
+                        f"per bit of a {word}-bit signal (0 = off)")
+    if rep and not fold:
+        raise VpldError("register replication is for a folded core's wide fan-outs", source=source,
+                        field="hardware.replicate", value=rep, expected="0 without hardware.fold, or a fold")
+    return int(rep)
 
 
 def _stages_need_layers(stages: int, pipeline: str, source: str | None) -> None:
@@ -596,6 +620,7 @@ class Architecture:
                 "fold": self.hardware.fold,
                 "cbs_mirror": self.hardware.cbs_mirror,
                 "read_stages": self.hardware.read_stages,
+                "replicate": self.hardware.replicate,
                 "latency": self.latency,
                 "clocks_per_vector": self.clocks_per_vector,
                 "hw_hash": self.hw_hash,

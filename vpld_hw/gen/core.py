@@ -39,6 +39,12 @@ def _lut_const(arch: Architecture) -> Const:
     return Const(bits, (1 << arch.fe_bits) << k)
 
 
+def slices(w: int, copies: int) -> list[tuple[int, int]]:
+    """The bits ``[lo, hi)`` of a ``w``-bit signal each of ``copies`` select copies steers (as even as can be)."""
+    cuts = [c * w // copies for c in range(copies + 1)]
+    return list(zip(cuts, cuts[1:]))
+
+
 class FAB(wiring.Component):
     """One function array block: ``muxes`` multiplexers over the layer's signals, then the FE.
 
@@ -46,13 +52,19 @@ class FAB(wiring.Component):
     slice (mux fields then the FE field, LSB first, as packed); ``y``: one signal.
     With ``frozen`` (the field values) there is no ``cfg`` port. ``layer=None``: a
     folded core's physical FAB (vpld_hw.gen.fold) over ``signals`` signals with mux
-    fields of ``mux_bits``, its FE code free to change every clock.
+    fields of ``mux_bits``, its FE code free to change every clock; with ``copies`` > 1
+    (``[hardware] replicate``) its ``cfg`` holds that many copies of the mux fields before
+    the FE field, copy ``c`` steering bits :func:`slices` ``[c]`` of every signal, so no
+    select bit fans out to every bit of the word.
     """
 
     def __init__(self, arch: Architecture, layer: int | None, frozen: Sequence[int] | None = None, *,
-                 fault: Fault | None = None, probe: bool = False, signals: int = 0, mux_bits: int = 0):
+                 fault: Fault | None = None, probe: bool = False, signals: int = 0, mux_bits: int = 0,
+                 copies: int = 1):
         self.arch, self.layer = arch, layer
         assert (layer is None) == (signals > 0), "signals and mux_bits are a physical FAB's (layer None)"
+        assert copies == 1 or (layer is None and fault is None), "select copies are a physical FAB's (faults: its core's)"
+        self.copies = copies
         self.q = signals if layer is None else arch.layer_inputs[layer]
         self.mux_bits = mux_bits if layer is None else arch.mux_bits[layer]
         self.frozen = None if frozen is None else tuple(int(v) for v in frozen)
@@ -60,7 +72,7 @@ class FAB(wiring.Component):
         w = arch.hardware.word_bits
         sig = {"src": In(self.q * w), "y": Out(w)}
         if self.frozen is None:
-            sig["cfg"] = In(arch.muxes * self.mux_bits + arch.fe_bits)
+            sig["cfg"] = In(copies * arch.muxes * self.mux_bits + arch.fe_bits)
         if probe:  # the mux outputs then the FE output, for the checker's trace
             sig["probe"] = Out((arch.muxes + 1) * w)
         super().__init__(sig)
@@ -71,10 +83,18 @@ class FAB(wiring.Component):
         w, k, mb = hw.word_bits, arch.muxes, self.mux_bits
         # Pad to every code the field can hold: out-of-range codes read 0.
         padded = Cat(self.src, Const(0, ((1 << mb) - self.q) * w))
+        cuts = slices(w, self.copies)
         ops: list[Value] = []
         for j in range(k):
             s = Signal(w, name=f"mux{j}")
-            if self.frozen is None:
+            if self.copies > 1:  # copy c of the field picks bits cuts[c] of every signal
+                parts = []
+                for c, (lo, hi) in enumerate(cuts):
+                    sel = self.cfg[(c * k + j) * mb : (c * k + j + 1) * mb]
+                    part = Cat(*(padded.word_select(i, w)[lo:hi] for i in range(1 << mb)))
+                    parts.append(part.word_select(sel, hi - lo))
+                m.d.comb += s.eq(Cat(*parts))
+            elif self.frozen is None:
                 sel = self.cfg[j * mb : (j + 1) * mb]
                 if self.fault is not None and self.fault.kind == "mux-off-by-one" and self.fault.mux == j:
                     sel = (sel + 1)[:mb]
@@ -83,7 +103,8 @@ class FAB(wiring.Component):
                 code = self.frozen[j]
                 m.d.comb += s.eq(self.src.word_select(code, w) if code < self.q else 0)
             ops.append(s)
-        fe_sel = self.cfg[k * mb : k * mb + arch.fe_bits] if self.frozen is None else self.frozen[k]
+        at = self.copies * k * mb
+        fe_sel = self.cfg[at : at + arch.fe_bits] if self.frozen is None else self.frozen[k]
         if self.fault is not None and self.fault.kind == "fe-swap" and self.frozen is None:
             f, raw = self.fault, fe_sel
             fe_sel = Signal(arch.fe_bits, name="fe_sel")

@@ -51,6 +51,8 @@ from .faults import Fault
 
 __all__ = ["FoldedCore", "Step", "schedule"]
 
+QUEUE_FANOUT = 256  # with replicate: configuration-queue bits each copy of the start steers
+
 
 @dataclass(frozen=True)
 class Step:
@@ -142,6 +144,45 @@ class FoldedCore(wiring.Component):
             parts.append(_width(Mux(sel < q, sel + start, total), wide))
         return Cat(*parts, slot[k * top :])
 
+    def _fetch_decode(self, m: Module, step: Signal, steps) -> tuple[Signal, Signal]:
+        """From the step counter: the layer of the step the physical FABs' fields are fetched for, and
+        whether this clock fetches (the next step computes)."""
+        lay = Signal(range(max(2, self.arch.n_layers)), name="cfg_layer")
+        fetch = Signal(name="cfg_fetch")
+        with m.Switch(step):
+            for k in range(len(steps) - 1):
+                nxt = steps[k + 1]
+                if nxt.layer is not None:
+                    with m.Case(k):
+                        m.d.comb += [lay.eq(nxt.layer), fetch.eq(1)]
+        return lay, fetch
+
+    def _queue_every_clock(self, m: Module, steps, word_of, cfgs, dups, lay: Value, sel_w: int) -> None:
+        """``[hardware] replicate``'s configuration queue: a word for every clock of the sequence (zeros for
+        the clocks the FE pipeline drains), so it shifts, and the physical FABs take its head, every clock
+        with no enable: the fetch decode had fanned out to the clock enable of every queue flip-flop
+        (charrec-f-52-78: 4,785 of them, the net router2 found most congested). Clock 0's load of the
+        queue out of the live CBS is chosen by copies of the start, each registered (it is clock 0 one clock
+        after a start) and steering at most QUEUE_FANOUT of the queue's bits."""
+        n = len(cfgs)
+        words = [word_of(st) if st.layer is not None else None for st in steps[1:]]  # fetched in clocks 0..
+        width = len(next(w for w in words if w is not None))
+        words = [Const(0, width) if w is None else w for w in words]
+        ring = [Signal(width, name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(words) - 1)]
+        per = max(1, QUEUE_FANOUT // width)  # queue words per copy of the start
+        firsts = [Signal(name=f"cfg_first{g}", attrs={"preserve": 1}) for g in range(max(1, -(-len(ring) // per)))]
+        m.d.sync += [f.eq(self.start) for f in firsts]
+        head = Signal(width, name="cfg_head")
+        m.d.comb += head.eq(Mux(firsts[0], words[0], ring[0]) if ring else words[0])
+        slot_w = width // n
+        for p, c in enumerate(cfgs):
+            v = Signal(len(c), name=f"fab{p}_cfg_next")  # one value for every copy
+            m.d.comb += v.eq(self._cfg(head[p * slot_w : (p + 1) * slot_w], lay))
+            m.d.sync += [c.eq(v), *(d.eq(v[:sel_w]) for d in dups[p])]
+        nxt = ring[1:] + [Const(0, width)]
+        for j, r in enumerate(ring):
+            m.d.sync += r.eq(Mux(firsts[j // per], words[j + 1], nxt[j]))
+
     def elaborate(self, platform):
         m = Module()
         arch, hw = self.arch, self.arch.hardware
@@ -160,8 +201,23 @@ class FoldedCore(wiring.Component):
             m.d.sync += step.eq(0)
         with m.Elif(step != lat):
             m.d.sync += step.eq(step + 1)
+        # [hardware] replicate: the steps as a token shifted along a chain (bit k high in clock k of a
+        # sequence), so each store entry's write enable is a flip-flop of its own, not a decode of the
+        # counter fanned out to every entry (charrec-f-52-78: the net router2 found most congested). Only
+        # bit 0 takes the start: clearing the chain on a restart would put the start on every bit's reset
+        # (42.6 MHz on charrec-f-52-78). An earlier sequence's token runs on ahead of the new one and writes
+        # entries it passes, but each entry is written again by the new token, later, and read only after
+        # that (a layer reads the store after the layer before it is written), so the results are the new
+        # sequence's alone.
+        token = None
+        if hw.replicate:
+            token = Signal(lat, name="step_token")
+            m.d.sync += token.eq(Cat(self.start, token[:-1]))
 
-        store = [[Signal(w, name=f"l{l + 1}_f{i}") for i in range(fabs)] for l, fabs in enumerate(arch.layers)]
+        # (with replicate the layers but the last have no reset: a sequence writes each entry before a later
+        # layer reads it, and the reset put a LUT before the clock enable of every entry's flip-flops)
+        store = [[Signal(w, name=f"l{l + 1}_f{i}", reset_less=bool(hw.replicate) and l < arch.n_layers - 1)
+                  for i in range(fabs)] for l, fabs in enumerate(arch.layers)]
 
         def passed_on(l: int) -> list[Value]:
             """What layer ``l`` passes on (the wrong-fab fault rewires one entry)."""
@@ -175,8 +231,9 @@ class FoldedCore(wiring.Component):
         vector = Cat(self.x, *(Cat(*passed_on(l)) for l in range(arch.n_layers - 1)))
         _, total, wide = self.signals()
         fabs = []
+        copies = max(1, hw.replicate)
         for p in range(n):
-            fab = FAB(arch, None, probe=probe, signals=total, mux_bits=wide)
+            fab = FAB(arch, None, probe=probe, signals=total, mux_bits=wide, copies=copies)
             m.submodules[f"fab{p}"] = fab
             m.d.comb += fab.src.eq(vector)
             fabs.append(fab)
@@ -187,38 +244,53 @@ class FoldedCore(wiring.Component):
         # each fetch reads one word, never a selection out of the whole CBS (charrec-f-52-78: 3,770 bits
         # into 4 x 33, 5,300 LUTs).
         # (no reset: a sequence loads them before it reads them, and ~4,000 fewer flip-flops on the reset net)
-        cfgs = [Signal(len(f.cfg), name=f"fab{p}_cfg", reset_less=True) for p, f in enumerate(fabs)]
-        for f, c in zip(fabs, cfgs):
-            m.d.comb += f.cfg.eq(c)
-        word = [Cat(*(self._slot(cbs, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
-                for st in steps if st.layer is not None]
-        ring = [Signal(len(word[0]), name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(word) - 1)]
-        first = step == 0
-        head = Signal(len(word[0]), name="cfg_head")
-        m.d.comb += head.eq(Mux(first, word[0], ring[0]) if ring else word[0])
-        lay = Signal(range(max(2, arch.n_layers)), name="cfg_layer")  # the layer of the step fetched for
-        fetch = Signal(name="cfg_fetch")
-        with m.Switch(step):
-            for k in range(len(steps) - 1):
-                nxt = steps[k + 1]
-                if nxt.layer is not None:
-                    with m.Case(k):
-                        m.d.comb += [lay.eq(nxt.layer), fetch.eq(1)]
-        slot_w = len(head) // n
-        with m.If(fetch):
-            for p, c in enumerate(cfgs):
-                m.d.sync += c.eq(self._cfg(head[p * slot_w : (p + 1) * slot_w], lay))
-            with m.If(first):
-                m.d.sync += [r.eq(word[j + 1]) for j, r in enumerate(ring)]
-            with m.Else():
-                m.d.sync += [a.eq(b) for a, b in zip(ring, ring[1:])]
+        sel_w = arch.muxes * wide
+        extra = (copies - 1) * sel_w
+        # With replicate, the select fields' copies (fab*_sel*) each steer a share of the signals' bits:
+        # marked preserve, Quartus's name for "do not merge this register"; the place-and-route flow
+        # (vpld_hw.gen.pnr) keeps them from Yosys's merging of equal flip-flops.
+        keep = {"preserve": 1} if copies > 1 else {}
+        cfgs = [Signal(len(f.cfg) - extra, name=f"fab{p}_cfg", reset_less=True, attrs=keep)
+                for p, f in enumerate(fabs)]
+        dups = [[Signal(sel_w, name=f"fab{p}_sel{c}", reset_less=True, attrs=keep) for c in range(1, copies)]
+                for p in range(n)]
+        for f, c, d in zip(fabs, cfgs, dups):
+            m.d.comb += f.cfg.eq(Cat(c[:sel_w], *d, c[sel_w:]))
+
+        def word_of(st: Step) -> Value:
+            return Cat(*(self._slot(cbs, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
+
+        if hw.replicate:
+            lay, _ = self._fetch_decode(m, step, steps)
+            self._queue_every_clock(m, steps, word_of, cfgs, dups, lay, sel_w)
+        else:
+            word = [word_of(st) for st in steps if st.layer is not None]
+            ring = [Signal(len(word[0]), name=f"cfg_ring{j + 1}", reset_less=True) for j in range(len(word) - 1)]
+            first = step == 0
+            head = Signal(len(word[0]), name="cfg_head")
+            m.d.comb += head.eq(Mux(first, word[0], ring[0]) if ring else word[0])
+            lay, fetch = self._fetch_decode(m, step, steps)
+            slot_w = len(head) // n
+            with m.If(fetch):
+                for p, c in enumerate(cfgs):
+                    m.d.sync += c.eq(self._cfg(head[p * slot_w : (p + 1) * slot_w], lay))
+                with m.If(first):
+                    m.d.sync += [r.eq(word[j + 1]) for j, r in enumerate(ring)]
+                with m.Else():
+                    m.d.sync += [a.eq(b) for a, b in zip(ring, ring[1:])]
         # the FE results into the store, FE-stages clocks after their FAB's clock
-        with m.Switch(step):
+        if token is not None:
             for k, st in enumerate(steps):
                 if st.writes:
-                    with m.Case(k):
-                        for l, i, p in st.writes:
-                            m.d.sync += store[l][i].eq(fabs[p].y)
+                    with m.If(token[k]):
+                        m.d.sync += [store[l][i].eq(fabs[p].y) for l, i, p in st.writes]
+        else:
+            with m.Switch(step):
+                for k, st in enumerate(steps):
+                    if st.writes:
+                        with m.Case(k):
+                            for l, i, p in st.writes:
+                                m.d.sync += store[l][i].eq(fabs[p].y)
         m.d.comb += self.y.eq(Cat(*passed_on(arch.n_layers - 1)))
 
         if probe:

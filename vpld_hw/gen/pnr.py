@@ -44,6 +44,7 @@ from ..arch import Architecture
 from ..cache import cache_dir, write_atomic
 from ..cbs import CBS
 from ..errors import VpldError
+from .synth import keep_preserved, preserves
 
 __all__ = ["FORMAT", "TARGETS", "Design", "cached", "design", "harness_verilog", "place_and_route",
            "PLACED_MARGIN", "placed_estimate", "platform_clock_mhz", "tool_versions"]
@@ -482,6 +483,7 @@ def _fresh(d: Design, harness: str, t: Target, freq: float, seed: int, router: s
         (work / "harness.lpf").write_text(t.lpf())
         script = [
             "read_verilog -sv design.v harness.v",
+            *(keep_preserved(HARNESS) if preserves(d.verilog) else ()),
             f"synth_ecp5 -top {HARNESS} -json netlist.json",
             "tee -q -o stat.json stat -json",
         ]
