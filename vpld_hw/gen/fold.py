@@ -203,7 +203,7 @@ class FoldedCore(wiring.Component):
             m.d.sync += step.eq(step + 1)
         # [hardware] replicate: the steps as a token shifted along a chain (bit k high in clock k of a
         # sequence), so each store entry's write enable is a flip-flop of its own, not a decode of the
-        # counter fanned out to every entry (charrec-f-52-78: the net router2 found most congested). Only
+        # counter fanned out to every entry. Only
         # bit 0 takes the start: clearing the chain on a restart would put the start on every bit's reset
         # (42.6 MHz on charrec-f-52-78). An earlier sequence's token runs on ahead of the new one and writes
         # entries it passes, but each entry is written again by the new token, later, and read only after
