@@ -107,8 +107,9 @@ class Hardware:
     ``replicate`` (folded cores only, default 0 = off; 1 .. the signal's bits): register
     replication for the folded core's widest fan-outs (:mod:`vpld_hw.gen.fold`): each physical
     FAB's multiplexer select fields in ``replicate`` copies, each steering its own share of
-    the signals' bits, and every store entry's write enable its own flip-flop of a one-hot
-    step token instead of a decode of the step counter. Values and clocks are unchanged.
+    the signals' bits; every store entry's write enable a flip-flop of a step token instead
+    of a decode of the step counter; the configuration queue shifting every clock with no
+    clock enable, its load chosen by copies of the start. Values and clocks are unchanged.
     """
 
     pipeline: str = "layer"
