@@ -323,7 +323,7 @@ def test_replicated_select_copies_survive_synthesis(tmp_path):
     so the estimate and the routing see them: without the mark the same Verilog loses the copies."""
     from vpld_hw.gen import synth
     from vpld_hw.gen.emit import verilog
-    from vpld_hw.gen.fold import FoldedCore
+    from vpld_hw.gen.fold import signals
 
     arch = _arch(2, "arith21-clamp2", 2, replicate=4)
     top, text = verilog(arch, "axi")
@@ -333,7 +333,7 @@ def test_replicated_select_copies_survive_synthesis(tmp_path):
     plain.write_text(text.replace("(* preserve = 1 *)", ""))
     a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
     assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
-    _, _, wide = FoldedCore(arch).signals()
+    _, _, wide = signals(arch)
     copies = arch.hardware.fold * (arch.hardware.replicate - 1) * arch.muxes * wide
     # (a few more: bits of the first copy Yosys would otherwise merge with one another)
     assert copies <= a["ffs"] - b["ffs"] < copies + arch.hardware.fold * arch.muxes * wide

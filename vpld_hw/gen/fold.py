@@ -49,7 +49,7 @@ from ..arch import Architecture
 from .core import FAB
 from .faults import Fault
 
-__all__ = ["FoldedCore", "Step", "schedule"]
+__all__ = ["FoldedCore", "Step", "schedule", "signals"]
 
 QUEUE_FANOUT = 256  # with replicate: configuration-queue bits each copy of the start steers
 
@@ -83,6 +83,14 @@ def schedule(arch: Architecture) -> tuple[Step, ...]:
     return tuple(out)
 
 
+def signals(arch: Architecture) -> tuple[list[int], int, int]:
+    """Where each layer's signals start in the physical FABs' signal vector, its length (the position
+    that reads 0) and the physical mux field's width."""
+    starts = [sum(arch.layer_inputs[:l]) for l in range(arch.n_layers)]
+    total = sum(arch.layer_inputs)
+    return starts, total, total.bit_length()
+
+
 def _width(v: Value, n: int) -> Value:
     """``v`` as exactly ``n`` bits (a slice past a value's end is only as wide as the value)."""
     v = Value.cast(v)
@@ -101,14 +109,6 @@ class FoldedCore(wiring.Component):
         if probe:  # per FAB in flat order: mux outputs then FE output, as Core's (held from the FAB's clock)
             sig["probe"] = Out(arch.n_fabs * (arch.muxes + 1) * w)
         super().__init__(sig)
-
-    def signals(self) -> tuple[list[int], int, int]:
-        """Where each layer's signals start in the physical FABs' signal vector, its length (the position
-        that reads 0) and the physical mux field's width."""
-        arch = self.arch
-        starts = [sum(arch.layer_inputs[:l]) for l in range(arch.n_layers)]
-        total = sum(arch.layer_inputs)
-        return starts, total, total.bit_length()
 
     def _slot(self, cbs: Value, l: int, i: int | None) -> Value:
         """FAB ``i`` of layer ``l``'s fields as one physical FAB's slot of a configuration word: each mux
@@ -135,7 +135,7 @@ class FoldedCore(wiring.Component):
         the signal it selects in the signal vector (an out-of-range code: the position that reads 0)."""
         arch = self.arch
         k, top = arch.muxes, max(arch.mux_bits)
-        starts, total, wide = self.signals()
+        starts, total, wide = signals(self.arch)
         start = Array(Const(v, wide) for v in starts)[lay]
         q = Array(Const(v, top + 1) for v in arch.layer_inputs)[lay]
         parts = []
@@ -229,7 +229,7 @@ class FoldedCore(wiring.Component):
 
         # every layer's signals in one vector: the core's inputs, then each store but the last
         vector = Cat(self.x, *(Cat(*passed_on(l)) for l in range(arch.n_layers - 1)))
-        _, total, wide = self.signals()
+        _, total, wide = signals(self.arch)
         fabs = []
         copies = max(1, hw.replicate)
         for p in range(n):
