@@ -164,8 +164,10 @@ BAD = [
     ("qformat on digital", _toml(GOOD, '[hardware]\nqformat = "Q4.11"\n'), "hardware.qformat = 'Q4.11': a digital VPLD"),
     ("bad qformat", _toml({**GOOD, "fe_table": "arith21-relu", "datatype": "float"}, '[hardware]\nqformat = "Q20.20"\n'),
      "hardware.qformat = 'Q20.20': expected 'Qm.n'"),
-    ("read stages 2", _toml(GOOD, "[hardware]\nread_stages = 2\n"), "hardware.read_stages = 2: expected 0 or 1"),
-    ("read stages bool", _toml(GOOD, "[hardware]\nread_stages = true\n"), "hardware.read_stages = True: expected 0 or 1"),
+    ("read stages 3", _toml(GOOD, "[hardware]\nread_stages = 3\n"), "hardware.read_stages = 3: expected 0, 1 or 2"),
+    ("read stages bool", _toml(GOOD, "[hardware]\nread_stages = true\n"), "hardware.read_stages = True: expected 0, 1 or 2"),
+    ("write stages 2", _toml(GOOD, "[hardware]\nwrite_stages = 2\n"), "hardware.write_stages = 2: expected 0 or 1"),
+    ("write stages str", _toml(GOOD, '[hardware]\nwrite_stages = "1"\n'), "hardware.write_stages = '1': expected 0 or 1"),
 ]
 
 
@@ -212,3 +214,7 @@ def test_hardware_options_and_identity():
     assert a.hash == b.hash and a.hw_hash != b.hw_hash
     d = Architecture.build("hd", 8, [4, 2], "logic21")
     assert d.hardware.word_bits == 1 and d.hardware.qformat is None
+    # a staged write: another hardware identity, the same function and LATENCY; absent when 0
+    c = Architecture.build(**base, hardware={"write_stages": 1})
+    assert c.hash == a.hash and c.hw_hash != a.hw_hash and c.latency == a.latency
+    assert Architecture.build(**base, hardware={"write_stages": 0}).hw_hash == a.hw_hash

@@ -243,25 +243,29 @@ def _random_script(rm, rng, n, unaligned):
     return ops
 
 
-def _mirrored(name: str, read_stages: int = 0):
+def _mirrored(name: str, read_stages: int = 0, write_stages: int = 0):
     """A shipped architecture whose register file reads the CBS back from the LUT-RAM mirror
     (``[hardware] cbs_mirror = true``; by size only charrec's CBS is large enough), its read
-    multiplexer staged if asked (``read_stages``)."""
+    multiplexer staged if asked (``read_stages``), its writes registered if asked (``write_stages``)."""
     from dataclasses import replace
 
     arch = resolve(name)
-    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=True, read_stages=read_stages))
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=True, read_stages=read_stages,
+                                          write_stages=write_stages))
 
 
 def _variant(name: str):
-    """``NAME``, ``NAME+mirror`` or ``NAME+mirror+staged``."""
+    """``NAME`` or ``NAME+mirror``, then ``+staged`` / ``+staged2`` (read) and / or ``+wstaged`` (write)."""
     base, *extra = name.split("+")
-    return _mirrored(base, read_stages=int("staged" in extra)) if extra else resolve(base)
+    reads = 2 if "staged2" in extra else int("staged" in extra)
+    return _mirrored(base, reads, int("wstaged" in extra)) if extra else resolve(base)
 
 
 @pytest.mark.parametrize("name, bus", [("hexapod-5-5", "axi"), ("hexapod-5-5", "avalon"), ("nav2wd-oa-f", "axi"),
                                        ("hexapod-5-5+mirror", "axi"), ("nav2wd-oa-f+mirror", "avalon"),
-                                       ("hexapod-5-5+mirror+staged", "axi"), ("hexapod-5-5+mirror+staged", "avalon")])
+                                       ("hexapod-5-5+mirror+staged", "axi"), ("hexapod-5-5+mirror+staged", "avalon"),
+                                       ("nav2wd-oa-f+mirror+wstaged", "avalon"),
+                                       ("hexapod-5-5+mirror+staged2+wstaged", "axi")])
 def test_hardware_register_block_equals_the_fake(name, bus):
     """The same random script on the simulated hardware and on the driver's fake
     register file (the register semantics written in Python): every read's data
@@ -269,7 +273,10 @@ def test_hardware_register_block_equals_the_fake(name, bus):
     partial-strobe accesses and commits with any value. ``+mirror``: the CBS read
     back from the LUT-RAM mirror (lanes never written read 0, the last word's
     bits past the CBS read 0), which must answer exactly as the shadow does. ``+staged``: a register
-    inside the read multiplexer (``read_stages = 1``), the adapters waiting one clock per read."""
+    inside the read multiplexer (``read_stages = 1``), the adapters waiting one clock per read;
+    ``+staged2``: the address registered
+    before that (``read_stages = 2``), two clocks per read; ``+wstaged``: every write registered before the register file (``write_stages = 1``), a read
+    right after it held a clock."""
     from vpld_hw.cosim.runner import build, run_script
     from vpld_hw.driver.fake import FakeRegisterFile
 

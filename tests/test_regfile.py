@@ -1,5 +1,6 @@
 """The register file's CBS mirror (``[hardware] cbs_mirror``) against the shadow read-back it replaces,
-and its staged read (``[hardware] read_stages = 1``) against the one-clock read.
+its staged read (``[hardware] read_stages = 1``) against the one-clock read, and its staged write
+(``[hardware] write_stages = 1``) against the write that takes effect at once.
 
 Both register files, one reading the CBS back from the shadow flip-flops and one from the LUT-RAM
 mirror, take the same random access script clock by clock in the Amaranth simulator, resets
@@ -19,9 +20,10 @@ from vpld_hw.gen import regmap as regmap_mod
 from vpld_hw.gen.regfile import MIRROR_WORDS, RegisterFile, mirrored
 
 
-def _with_mirror(name: str, on: bool, read_stages: int = 0):
+def _with_mirror(name: str, on: bool, read_stages: int = 0, write_stages: int = 0):
     arch = resolve(name)
-    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=on, read_stages=read_stages))
+    return replace(arch, hardware=replace(arch.hardware, cbs_mirror=on, read_stages=read_stages,
+                                          write_stages=write_stages))
 
 
 def test_mirror_chosen_by_size_unless_the_architecture_says():
@@ -95,14 +97,15 @@ def test_mirror_reads_back_exactly_what_the_shadow_does(name):
     assert sum(op[0] for op in ops) >= 20 and sum(r[0] != 0 for r in cbs_reads) > 100
 
 
-@pytest.mark.parametrize("bus, read_stages", [("axi", 0), ("axi", 1), ("avalon", 1)])
-def test_mirrored_bus_top_proven(bus, read_stages):
-    """The bounded bus-top proof still holds with the mirror (and with the staged read): the core
-    sees exactly the CBS the driver's sequence wrote and committed, and every output read answers
+@pytest.mark.parametrize("bus, read_stages, write_stages", [("axi", 0, 0), ("axi", 1, 0), ("avalon", 1, 0),
+                                                           ("axi", 2, 1), ("avalon", 2, 1), ("avalon", 0, 1)])
+def test_mirrored_bus_top_proven(bus, read_stages, write_stages):
+    """The bounded bus-top proof still holds with the mirror (and with the staged read and write): the
+    core sees exactly the CBS the driver's sequence wrote and committed, and every output read answers
     (the RAM maps to flip-flops in the proof; its power-of-two depth leaves no read of a word past it)."""
     from vpld_hw.formal.prove import prove
 
-    rep = prove(_with_mirror("hexapod-5-5", True, read_stages), core=False, buses=[bus], cache=False)
+    rep = prove(_with_mirror("hexapod-5-5", True, read_stages, write_stages), core=False, buses=[bus], cache=False)
     (p,) = rep["proofs"]
     assert rep["proven"] and p["target"] == bus, rep
 
@@ -136,15 +139,16 @@ def _held_script(rm, rng, n):
     return ops[:n]
 
 
-@pytest.mark.parametrize("name, mirror", [("hexapod-5-5", False), ("hexapod-5-5", True), ("nav2wd-oa-f", True),
-                                          ("charrec-f-52-78", True)])
-def test_staged_read_answers_what_the_one_clock_read_does(name, mirror):
-    """``read_stages = 1``: every clock the staged register file says it has answered (``settling``
+@pytest.mark.parametrize("name, mirror, stages", [("hexapod-5-5", False, 1), ("hexapod-5-5", True, 1),
+                                                  ("nav2wd-oa-f", True, 1), ("charrec-f-52-78", True, 1),
+                                                  ("hexapod-5-5", False, 2), ("charrec-f-52-78", True, 2)])
+def test_staged_read_answers_what_the_one_clock_read_does(name, mirror, stages):
+    """``read_stages = 1`` (2): every clock the staged register file says it has answered (``settling``
     low), its read data is the one-clock register file's in that clock; and it says so exactly when
-    the address was the same in the clock before, no write went in then and the core had settled
-    (so an adapter waits one clock per new address, never more). Responses and the live CBS agree
-    every clock."""
-    one, staged = _with_mirror(name, mirror), _with_mirror(name, mirror, read_stages=1)
+    the address was the same in the clock (two clocks) before, no write went in then and the core had
+    settled (so an adapter waits one (two) clock(s) per new address, never more). Responses and the
+    live CBS agree every clock."""
+    one, staged = _with_mirror(name, mirror), _with_mirror(name, mirror, read_stages=stages)
     rm = regmap_mod.build(one, "axi")
     ops = _held_script(rm, np.random.default_rng(5), 3000)
     want, got = _run(one, ops), _run(staged, ops)
@@ -154,11 +158,82 @@ def test_staged_read_answers_what_the_one_clock_read_does(name, mirror):
         assert a[1:3] == b[1:3], (i, ops[i])
         if ops[i][0]:
             continue  # in the clock reset is held, what every register's output shows is the old state
+        fresh = i >= stages and all(ops[j][0] == 0 and ops[j][1] == ops[i][1] and not (ops[j][2] and ops[j][3])
+                                    and not want[j][3] for j in range(i - stages, i))
         prev = ops[i - 1] if i else None
-        fresh = (prev is not None and prev[0] == 0 and prev[1] == ops[i][1]
-                 and not (prev[2] and prev[3]) and not want[i - 1][3])
         assert b[3] == (a[3] or not fresh), (i, ops[i], prev, a, b)
         if not b[3]:
             answered += 1
             assert a[0] == b[0] or ops[i][1] == arch_hash, (i, ops[i], a, b)
     assert answered > 300 and sum(g[0] != 0 for g in got if not g[3]) > 50  # the script read, and saw data
+
+
+def _writes(op) -> bool:
+    """Whether the access script's clock ``op`` presents a write the register file takes (aligned)."""
+    return bool(op[2] and op[3] and op[1] % 4 == 0)
+
+
+@pytest.mark.parametrize("name, mirror, read_stages", [("hexapod-5-5", False, 0), ("hexapod-5-5", True, 0),
+                                                       ("nav2wd-oa-f", True, 1), ("charrec-f-52-78", True, 1)])
+def test_staged_write_is_the_same_register_file_one_clock_later(name, mirror, read_stages):
+    """``write_stages = 1``: the register file is the unstaged one delayed by exactly one clock (its
+    live CBS in clock i + 1 is the unstaged one's in clock i, commits in copies included); responses
+    answer the presented address at once; ``settling`` is the unstaged one's a clock later or high
+    while a write is pending; and whenever it says a read has answered, the data is the unstaged
+    register file's in that clock. No resets: a reset drops a pending write, which the delay cannot show."""
+    one = _with_mirror(name, mirror, read_stages)
+    staged = _with_mirror(name, mirror, read_stages, write_stages=1)
+    rm = regmap_mod.build(one, "axi")
+    ops = [(0, *op[1:]) for op in _held_script(rm, np.random.default_rng(7), 3000)]
+    want, got = _run(one, ops), _run(staged, ops)
+    arch_hash = rm["ARCH_HASH"].offset  # differs by design: write_stages is part of the hw_hash
+    answered = commits = 0
+    for i, (a, b) in enumerate(zip(want, got)):
+        assert a[1] == b[1], (i, ops[i])
+        if i:
+            assert b[2] == want[i - 1][2], (i, ops[i - 1])  # the live CBS
+            commits += want[i - 1][2] != want[i][2]
+            if not read_stages:
+                assert b[3] == (want[i - 1][3] or _writes(ops[i - 1])), (i, ops[i - 1], a, b)
+        if not b[3]:
+            answered += 1
+            assert a[0] == b[0] or ops[i][1] == arch_hash, (i, ops[i], a, b)
+    assert answered > 300 and commits > 2 and sum(g[0] != 0 for g in got if not g[3]) > 50
+
+
+def test_staged_write_commits_in_one_copy_per_commit_fanout_bits():
+    """The staged write's commit is registered in one copy per COMMIT_FANOUT live-CBS bits (charrec-f-52-78:
+    15 for 3,770 bits); that together they load the whole live CBS, at the right clock, is the test above's."""
+    import re
+
+    from amaranth.back import rtlil
+
+    from vpld_hw.gen.regfile import COMMIT_FANOUT
+
+    arch = _with_mirror("charrec-f-52-78", True, 1, write_stages=1)
+    text = rtlil.convert(RegisterFile(regmap_mod.build(arch, "axi")))
+    copies = sorted({int(k) for k in re.findall(r"wire .*\\commit_q(\d+)\b", text)})
+    assert copies == list(range(-(-arch.cbs_bits // COMMIT_FANOUT))) and len(copies) == 15
+
+
+def test_staged_copies_survive_synthesis(tmp_path):
+    """The staged write's commit copies and the staged read's (``read_stages = 2``) address copies are
+    marked preserve and kept apart through synthesis (vpld_hw.gen.synth.keep_preserved): without the mark
+    the same Verilog loses them, merged back into one flip-flop each."""
+    from vpld_hw.gen import synth
+    from vpld_hw.gen.emit import verilog
+    from vpld_hw.gen.regfile import COMMIT_FANOUT, READ_GROUP_WORDS
+
+    arch = _with_mirror("hexapod-20-5", True, read_stages=2, write_stages=1)
+    rm = regmap_mod.build(arch, "axi")
+    top, text = verilog(arch, "axi")
+    assert synth.preserves(text)
+    kept, plain = tmp_path / "kept.v", tmp_path / "plain.v"
+    kept.write_text(text)
+    plain.write_text(text.replace("(* preserve = 1 *)", ""))
+    a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
+    assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
+    groups = len({(r.offset >> 2) // READ_GROUP_WORDS for r in rm.registers if r.group != "cbs"})
+    g = READ_GROUP_WORDS.bit_length() - 1
+    copies = (-(-arch.cbs_bits // COMMIT_FANOUT) - 1) + (groups - 1) * g  # beyond one of each
+    assert copies >= 1 + g and copies <= a["ffs"] - b["ffs"] <= copies + g, (a["ffs"], b["ffs"], copies)

@@ -40,7 +40,7 @@ __all__ = ["Architecture", "CBSField", "load", "shipped", "resolve"]
 DATATYPES = ("digital", "float")
 _VPLD_KEYS = {"name", "description", "inputs", "layers", "fe_table", "datatype", "muxes"}
 _TOP_KEYS = {"vpld", "thesis", "hardware"}
-_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror", "read_stages", "replicate"}
+_HARDWARE_KEYS = {"pipeline", "qformat", "fe_stages", "fold", "cbs_mirror", "read_stages", "write_stages", "replicate"}
 PIPELINES = ("combinational", "layer")
 _QFORMAT = re.compile(r"^Q(\d+)\.(\d+)$")
 DEFAULT_QFORMAT = "Q4.11"
@@ -100,10 +100,16 @@ class Hardware:
     ``cbs_mirror`` (true / false; absent: by size, :func:`vpld_hw.gen.regfile.mirrored`):
     the register file reads the CBS back from a LUT-RAM mirror instead of the
     shadow flip-flops (:mod:`vpld_hw.gen.regfile`); what a read returns is the same.
-    ``read_stages`` (0 or 1, default 0): 1 puts a register inside the register file's read
+    ``read_stages`` (0, 1 or 2, default 0): 1 puts a register inside the register file's read
     multiplexer, so a bus read answers one clock later (the adapters wait for it as they wait
-    for a settling core); for a register file too wide to read in one 50 MHz clock. Values
+    for a settling core); for a register file too wide to read in one 50 MHz clock; 2 also
+    registers the read address first, in copies, and a read answers two clocks later. Values
     are unchanged; a PIO design has no register file and ignores it.
+    ``write_stages`` (0 or 1, default 0): 1 registers every bus write before it reaches the
+    register file's flip-flops, so it takes effect one clock later (reads wait for it, as for a
+    settling core), and the commit in copies that each load a share of the live CBS: the commit's
+    fan-out and the CBS write decode start at flip-flops instead of at the bus. LATENCY still
+    counts from the clock the written value is there; values are unchanged; PIO ignores it.
     ``replicate`` (folded cores only, default 0 = off; 1 .. the signal's bits): register
     replication for the folded core's widest fan-outs (:mod:`vpld_hw.gen.fold`): each physical
     FAB's multiplexer select fields in ``replicate`` copies, each steering its own share of
@@ -120,6 +126,7 @@ class Hardware:
     cbs_mirror: bool | None = None
     read_stages: int = 0
     replicate: int = 0
+    write_stages: int = 0
 
     @property
     def fixed(self) -> bool:
@@ -172,6 +179,8 @@ class Hardware:
             out["read_stages"] = self.read_stages
         if self.replicate:
             out["replicate"] = self.replicate
+        if self.write_stages:  # absent when 0, as read_stages
+            out["write_stages"] = self.write_stages
         return out
 
 
@@ -215,9 +224,15 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
         raise VpldError(source=source, field="hardware.cbs_mirror", value=mirror,
                         expected="true or false (absent: chosen by the CBS's size)")
     read_stages = data.get("read_stages", 0)
-    if not _is_int(read_stages) or not 0 <= read_stages <= 1:
+    if not _is_int(read_stages) or not 0 <= read_stages <= 2:
         raise VpldError(source=source, field="hardware.read_stages", value=read_stages,
-                        expected="0 or 1 (1: a register inside the register file's read multiplexer)")
+                        expected="0, 1 or 2 (1: a register inside the register file's read multiplexer, "
+                        "2: also the address registered before it)")
+    write_stages = data.get("write_stages", 0)
+    if not _is_int(write_stages) or not 0 <= write_stages <= 1:
+        raise VpldError(source=source, field="hardware.write_stages", value=write_stages,
+                        expected="0 or 1 (1: every bus write registered before the register file, "
+                        "the commit in copies)")
     if datatype == "digital":
         stages = data.get("fe_stages", 0)
         if not _is_int(stages) or not 0 <= stages <= 1:
@@ -238,7 +253,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
                 expected="no qformat (it applies to float VPLDs only)",
             )
         return Hardware(pipeline, fe_stages=int(stages), fold=fold, cbs_mirror=mirror, read_stages=int(read_stages),
-                        replicate=_replicate_from(data, fold, 1, source))
+                        replicate=_replicate_from(data, fold, 1, source), write_stages=int(write_stages))
     q = data.get("qformat", DEFAULT_QFORMAT)
     m = _QFORMAT.match(q) if isinstance(q, str) else None
     if m is None or not (1 <= int(m[1]) and 1 <= int(m[2]) and 1 + int(m[1]) + int(m[2]) <= 32):
@@ -263,7 +278,7 @@ def _hardware_from(data: Any, datatype: str, table: FETable, source: str | None,
     _stages_need_layers(stages, pipeline, source)
     word = 1 + int(m[1]) + int(m[2])
     return Hardware(pipeline, int(m[1]), int(m[2]), stages, fold, mirror, int(read_stages),
-                    _replicate_from(data, fold, word, source))
+                    _replicate_from(data, fold, word, source), int(write_stages))
 
 
 def _replicate_from(data: Mapping, fold: int, word: int, source: str | None) -> int:
@@ -622,6 +637,7 @@ class Architecture:
                 "cbs_mirror": self.hardware.cbs_mirror,
                 "read_stages": self.hardware.read_stages,
                 "replicate": self.hardware.replicate,
+                "write_stages": self.hardware.write_stages,
                 "latency": self.latency,
                 "clocks_per_vector": self.clocks_per_vector,
                 "hw_hash": self.hw_hash,

@@ -37,7 +37,7 @@ def cmd_arch_show(args: argparse.Namespace) -> int:
     con.print(f"hash: {arch.hash}")
     hw = summary["hardware"]
     how = [f"pipeline {hw['pipeline']}"] + ([hw["qformat"]] if hw["qformat"] else [])
-    how += [f"{k} {hw[k]}" for k in ("fe_stages", "fold", "read_stages", "replicate") if hw[k]]
+    how += [f"{k} {hw[k]}" for k in ("fe_stages", "fold", "read_stages", "write_stages", "replicate") if hw[k]]
     from ..gen.regfile import mirrored
     from ..gen.regmap import build as build_regmap
 

@@ -35,7 +35,7 @@ Two modes:
   not OKAY, if the core's CBS and inputs are not the free CBS and inputs (or
   its reset is high) in each of the LATENCY+1 clocks before a read samples its
   output, if a read word is not the word of the core's output in the clock
-  before the read beat (``read_stages = 1``: two clocks before; PIO: ``pio_y`` is not the core's output, from LATENCY
+  before the read beat (``read_stages`` 1 or 2: two clocks before; PIO: ``pio_y`` is not the core's output, from LATENCY
   clocks after the commit on), or if the sequence has not finished in time.
   With the core proof (the generated core equals the reference for every
   input sequence) this gives the end-to-end claim, at the cost of the bus logic
@@ -176,8 +176,11 @@ def _mapped(arch: Architecture, rm: RegMap, dut: str, ref: str, mode: str) -> Ha
     ab = rm.addr_bits
     writes = sum(o[0] for o in ops)
     stages = arch.hardware.read_stages
-    steps = 3 * writes + (3 + latency + stages) * (n_ops - writes) + latency + 6
-    lines = _head(arch, ref, [f"output [{32 * len(outs) - 1}:0] got", "output done", "output [3:0] why"], mode, stages)
+    # a staged write (write_stages) holds the read after it one clock more
+    steps = 3 * writes + (3 + latency + stages + arch.hardware.write_stages) * (n_ops - writes) + latency + 6
+    # read_stages 1 and 2 alike register the output one clock before the read data (2 registers the address first)
+    lines = _head(arch, ref, [f"output [{32 * len(outs) - 1}:0] got", "output done", "output [3:0] why"], mode,
+                  min(stages, 1))
     lines += [
         f"  reg [{ow - 1}:0] op = 0;",
         "  reg [1:0] ph = 0;",

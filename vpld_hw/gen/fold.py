@@ -144,17 +144,17 @@ class FoldedCore(wiring.Component):
             parts.append(_width(Mux(sel < q, sel + start, total), wide))
         return Cat(*parts, slot[k * top :])
 
-    def _fetch_decode(self, m: Module, step: Signal, steps) -> tuple[Signal, Signal]:
+    def _fetch_decode(self, m: Module, step: Signal, steps, fetches: bool = True) -> tuple[Signal, Signal | None]:
         """From the step counter: the layer of the step the physical FABs' fields are fetched for, and
-        whether this clock fetches (the next step computes)."""
+        (``fetches``) whether this clock fetches (the next step computes)."""
         lay = Signal(range(max(2, self.arch.n_layers)), name="cfg_layer")
-        fetch = Signal(name="cfg_fetch")
+        fetch = Signal(name="cfg_fetch") if fetches else None
         with m.Switch(step):
             for k in range(len(steps) - 1):
                 nxt = steps[k + 1]
                 if nxt.layer is not None:
                     with m.Case(k):
-                        m.d.comb += [lay.eq(nxt.layer), fetch.eq(1)]
+                        m.d.comb += [lay.eq(nxt.layer), *([fetch.eq(1)] if fetches else [])]
         return lay, fetch
 
     def _queue_every_clock(self, m: Module, steps, word_of, cfgs, dups, lay: Value, sel_w: int) -> None:
@@ -261,7 +261,7 @@ class FoldedCore(wiring.Component):
             return Cat(*(self._slot(cbs, st.layer, i) for i in st.fabs + (None,) * (n - len(st.fabs))))
 
         if hw.replicate:
-            lay, _ = self._fetch_decode(m, step, steps)
+            lay, _ = self._fetch_decode(m, step, steps, fetches=False)  # the queue shifts every clock
             self._queue_every_clock(m, steps, word_of, cfgs, dups, lay, sel_w)
         else:
             word = [word_of(st) for st in steps if st.layer is not None]

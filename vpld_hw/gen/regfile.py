@@ -8,7 +8,7 @@ at the clock edge. Reads have no side effects, so an adapter may look at
 ``rdata``/``resp`` of a write to learn its response. The response rules are the
 regmap's: unaligned -> SLVERR, unmapped -> DECERR (reads 0), write to a
 read-only register -> SLVERR (no effect), read of CONTROL -> 0, OKAY. With
-``[hardware] read_stages = 1`` ``rdata`` answers one clock after the address, and
+``[hardware] read_stages = 1`` (2) ``rdata`` answers one (two) clock(s) after the address, and
 ``settling`` says when (:meth:`RegisterFile._staged_read`).
 
 Double buffering: CBS words land in the shadow; writing CONTROL bit 0 copies
@@ -22,6 +22,15 @@ lane written since reset (a reset clears the shadow, not a RAM: an unwritten
 lane reads 0, as the shadow's does). So the read multiplexer takes one RAM word
 instead of every shadow bit: charrec's 3,770 shadow bits funnelled into the 32
 read-data bits did not route on the ECP5 proxy. What a read returns is the same.
+
+With ``[hardware] write_stages = 1`` every write is registered (address, data, strobes) before it
+reaches the flip-flops, so it takes effect one clock after it was presented, and ``settling``
+stays high for that clock (a read then would see the old value). The commit is decoded from the
+presented write into one registered copy per :data:`COMMIT_FANOUT` live-CBS bits, each loading its
+share: on charrec-f-52-78 the commit's fan-out to 3,770 live bits and the CBS write decode ran
+straight from the AXI write valid and were what missed 50 MHz at seeds 2 and 3 (:file:`docs/ehw.md`).
+The core sees the new inputs or live CBS one clock later and is started then, so LATENCY (counted
+from there) and every value are unchanged.
 """
 
 from __future__ import annotations
@@ -35,6 +44,7 @@ from .regmap import RESPONSES, RegMap
 
 
 READ_GROUP_WORDS = 16  # a staged read (read_stages = 1) registers one word of every 16 before choosing among them
+COMMIT_FANOUT = 256  # with write_stages: live-CBS bits each registered copy of the commit loads
 MIRROR_WORDS = 64  # above this many CBS words (2,048 bits) the CBS is read back from a mirror (see the module)
 
 
@@ -119,6 +129,24 @@ class RegisterFile(wiring.Component):
         write = self.stb & self.we & ~unaligned
         commit = Signal()
         m.d.comb += self.commit.eq(commit)
+        # with write_stages the write a clock later (w_*), the commit decoded now and registered
+        wstaged = bool(hw.write_stages)
+        if wstaged:
+            w_addr = Signal(rm.addr_bits, name="write_addr_q", reset_less=True)
+            w_data = Signal(32, name="write_data_q", reset_less=True)
+            w_strb = Signal(4, name="write_strb_q", reset_less=True)
+            w_go = Signal(name="write_q")  # a reset drops the write it finds pending, as it would the shadow
+            commit_now = Signal(name="commit_decoded")
+            m.d.sync += [w_addr.eq(self.addr), w_data.eq(self.wdata), w_strb.eq(self.wstrb), w_go.eq(write)]
+            n_copies = -(-a.cbs_bits // COMMIT_FANOUT)
+            # marked preserve (Quartus's "do not merge"; the P&R flow keeps them too, vpld_hw.gen.synth):
+            # else synthesis merges the identical copies back into one
+            copies = [Signal(name=f"commit_q{k}", attrs={"preserve": 1} if n_copies > 1 else {})
+                      for k in range(n_copies)]
+            m.d.sync += [c.eq(commit_now) for c in copies]
+            m.d.comb += commit.eq(copies[0])
+        else:
+            w_addr, w_data, w_strb, w_go = self.addr, self.wdata, self.wstrb, write
         # what the register Switch reads; without a mirror that is the port itself (and the Verilog stays
         # the one the shipped P&R figures were measured on)
         staged = bool(hw.read_stages)
@@ -128,19 +156,43 @@ class RegisterFile(wiring.Component):
             word = Signal((n - 1).bit_length(), name="cbs_word")
             in_cbs = Signal(name="cbs_access")
             m.d.comb += [word.eq(self.addr[2:] - base), in_cbs.eq((self.addr[2:] >= base) & (self.addr[2:] < base + n))]
+            if wstaged:
+                w_word = Signal.like(word, name="cbs_write_word")
+                w_in_cbs = Signal(name="cbs_write_access")
+                m.d.comb += [w_word.eq(w_addr[2:] - base), w_in_cbs.eq((w_addr[2:] >= base) & (w_addr[2:] < base + n))]
+            else:
+                w_word, w_in_cbs = word, in_cbs
             # a power-of-two depth: every address the word index can carry is a RAM word (the LUT RAM has
             # them anyway), so no read is of a word past the memory
             mem = m.submodules.cbs_mirror = Memory(shape=32, depth=1 << (n - 1).bit_length(), init=[])
             wp, rp = mem.write_port(granularity=8), mem.read_port(domain="comb")
-            m.d.comb += [wp.addr.eq(word), wp.data.eq(self.wdata), rp.addr.eq(word),
-                         wp.en.eq(Mux(write & in_cbs, self.wstrb, 0))]
+            rword, r_in_cbs = word, in_cbs  # the word the mirror reads
+            if hw.read_stages == 2:  # read_stages = 2: from the address registered first (see _staged_read)
+                rword = Signal.like(word, name="cbs_read_word_q", reset_less=True)
+                r_in_cbs = Signal(name="cbs_read_access_q", reset_less=True)
+                m.d.sync += [rword.eq(word), r_in_cbs.eq(in_cbs)]
+            m.d.comb += [wp.addr.eq(w_word), wp.data.eq(w_data), rp.addr.eq(rword),
+                         wp.en.eq(Mux(w_go & w_in_cbs, w_strb, 0))]
             written = Signal(4 * n, name="cbs_lanes_written")  # reset clears it with the shadow
-            lanes = written.word_select(word, 4)
+            lanes = written.word_select(rword, 4)
             tail = a.cbs_bits - 32 * (n - 1)  # the last word's meaningful bits
-            width = Mux(word == n - 1, Const((1 << tail) - 1, 32), Const(0xFFFF_FFFF, 32))
+            width = Mux(rword == n - 1, Const((1 << tail) - 1, 32), Const(0xFFFF_FFFF, 32))
             mirror_read = rp.data & Cat(*(lanes[i].replicate(8) for i in range(4))) & width
             if not staged:
                 m.d.comb += self.rdata.eq(Mux(in_cbs & ~unaligned, mirror_read, rdata))
+        def store(r):
+            """Register ``r`` takes the write (the present one, or with write_stages the registered one)."""
+            bits = word_bits(r)
+            # byte lanes: a lane past the register's width is ignored
+            for lane in range(4):
+                lo, hi = 8 * lane, min(8 * lane + 8, r.width)
+                if lo < hi:
+                    with m.If(w_strb[lane]):
+                        m.d.sync += bits[lo:hi].eq(w_data[lo:hi])
+                        if self.mirror and r.group == "cbs":
+                            k = (r.offset - rm.cbs_base) >> 2
+                            m.d.sync += written[4 * k + lane].eq(1)
+
         with m.If(unaligned):
             m.d.comb += [*([] if staged else [rdata.eq(0)]), self.resp.eq(slverr)]
         with m.Else():
@@ -152,43 +204,52 @@ class RegisterFile(wiring.Component):
                         m.d.comb += self.resp.eq(okay)
                         with m.If(self.we & (r.access == "ro")):
                             m.d.comb += self.resp.eq(slverr)
-                        bits = word_bits(r)
-                        if bits is not None:
+                        if word_bits(r) is not None and not wstaged:
                             with m.If(write):
-                                # byte lanes: a lane past the register's width is ignored
-                                for lane in range(4):
-                                    lo, hi = 8 * lane, min(8 * lane + 8, r.width)
-                                    if lo < hi:
-                                        with m.If(self.wstrb[lane]):
-                                            m.d.sync += bits[lo:hi].eq(self.wdata[lo:hi])
-                                            if self.mirror and r.group == "cbs":
-                                                k = (r.offset - rm.cbs_base) >> 2
-                                                m.d.sync += written[4 * k + lane].eq(1)
+                                store(r)
                         if r.name == "CONTROL":
-                            m.d.comb += commit.eq(write & self.wstrb[0] & self.wdata[0])
+                            m.d.comb += (commit_now if wstaged else commit).eq(write & self.wstrb[0] & self.wdata[0])
                 with m.Default():
                     m.d.comb += [*([] if staged else [rdata.eq(0)]), self.resp.eq(decerr)]
-        with m.If(commit):
-            m.d.sync += [live.eq(shadow), commits.eq(commits + 1)]
+        if wstaged:  # the registered write: its own decode of the registered address
+            with m.If(w_go):
+                with m.Switch(w_addr[2:]):
+                    for r in rm.registers:
+                        if word_bits(r) is not None:
+                            with m.Case(r.offset >> 2):
+                                store(r)
+            for k, c in enumerate(copies):
+                share = slice(k * COMMIT_FANOUT, min((k + 1) * COMMIT_FANOUT, a.cbs_bits))
+                with m.If(c):
+                    m.d.sync += live[share].eq(shadow[share])
+            with m.If(commit):
+                m.d.sync += commits.eq(commits + 1)
+        else:
+            with m.If(commit):
+                m.d.sync += [live.eq(shadow), commits.eq(commits + 1)]
 
         latency = a.latency
         busy = Const(0, 1)  # the core has not yet answered the last IN write or commit
         if latency:
             settle = Signal(range(latency + 1), name="settle")
             in_write = Signal()
-            m.d.comb += in_write.eq(write & (self.addr[2:] >= rm.in_base >> 2) & (self.addr[2:] < (rm.in_base >> 2) + rm.in_words))
+            m.d.comb += in_write.eq(w_go & (w_addr[2:] >= rm.in_base >> 2) & (w_addr[2:] < (rm.in_base >> 2) + rm.in_words))
             with m.If(commit | in_write):
                 m.d.sync += settle.eq(latency)
             with m.Elif(settle != 0):
                 m.d.sync += settle.eq(settle - 1)
             busy = settle != 0
-            if not staged:
+            if not staged and not wstaged:
                 m.d.comb += self.settling.eq(busy)
             if hw.fold:
                 m.d.comb += self.start.eq(commit | in_write)
+        if wstaged:  # a registered write not yet in its flip-flops holds reads as a settling core does
+            busy = busy | w_go
+            if not staged:
+                m.d.comb += self.settling.eq(busy)
         if staged:
             self._staged_read(m, rm, read_value, busy, mirror_read if self.mirror else None,
-                              in_cbs if self.mirror else None)
+                              r_in_cbs if self.mirror else None)
         return m
 
     def _staged_read(self, m, rm, read_value, busy, mirror_read, in_cbs):
@@ -197,11 +258,25 @@ class RegisterFile(wiring.Component):
         the mirror its word); after the register the group the registered address names is chosen. So
         a read answers one clock after its address was presented, and ``settling`` (which every adapter
         already waits on) stays high until it has: the address was the same in the clock before, no
-        write went in then and the core had settled. What a read returns is unchanged."""
+        write went in then and the core had settled. What a read returns is unchanged.
+
+        ``read_stages = 2`` registers the address first, in one copy per group (and one for the mirror),
+        and the group registers select by their copy: the address's fan-out into every group's
+        multiplexer (charrec-f-52-78: 17.8 of a 19.5-ns path was its routing) starts at flip-flops of
+        its own. A read then answers two clocks after its address, when the address was the same in
+        the two clocks before and neither had a write going in or an unsettled core."""
+        two = self.regmap.arch.hardware.read_stages == 2
         g = READ_GROUP_WORDS.bit_length() - 1
         at = Signal(rm.addr_bits, name="read_addr_q")
         fresh = Signal(name="read_fresh_q")
-        m.d.sync += [at.eq(self.addr), fresh.eq(~(self.stb & self.we) & ~busy)]
+        quiet = ~(self.stb & self.we) & ~busy
+        m.d.sync += [at.eq(self.addr), fresh.eq(quiet)]
+        answers_at = at  # the address the group registers answer
+        if two:
+            at2 = Signal(rm.addr_bits, name="read_addr_q2")
+            fresh2 = Signal(name="read_fresh_q2")
+            m.d.sync += [at2.eq(at), fresh2.eq(fresh & quiet)]
+            answers_at = at2
         groups: dict[int, list] = {}
         for r in rm.registers:
             if not (self.mirror and r.group == "cbs"):
@@ -209,14 +284,18 @@ class RegisterFile(wiring.Component):
         staged = {}
         for gi, regs in groups.items():
             q = staged[gi] = Signal(32, name=f"read_group{gi}_q")
-            with m.Switch(self.addr[2 : 2 + g]):
+            sel = self.addr[2 : 2 + g]
+            if two:
+                sel = Signal(g, name=f"read_group{gi}_sel_q", reset_less=True, attrs={"preserve": 1})
+                m.d.sync += sel.eq(self.addr[2 : 2 + g])
+            with m.Switch(sel):
                 for r in regs:
                     with m.Case((r.offset >> 2) & (READ_GROUP_WORDS - 1)):
                         m.d.sync += q.eq(read_value(r))
                 with m.Default():
                     m.d.sync += q.eq(0)
         chosen = Signal(32, name="read_group")
-        with m.Switch(at[2 + g :]):
+        with m.Switch(answers_at[2 + g :]):
             for gi, q in staged.items():
                 with m.Case(gi):
                     m.d.comb += chosen.eq(q)
@@ -224,8 +303,12 @@ class RegisterFile(wiring.Component):
             mirror_q, in_cbs_q = Signal(32, name="read_mirror_q"), Signal(name="read_cbs_q")
             m.d.sync += [mirror_q.eq(mirror_read), in_cbs_q.eq(in_cbs)]
             chosen = Mux(in_cbs_q, mirror_q, chosen)
-        m.d.comb += [self.rdata.eq(Mux(at[:2] != 0, 0, chosen)),
-                     self.settling.eq(busy | ~fresh | (at != self.addr))]
+        if two:
+            m.d.comb += [self.rdata.eq(Mux(at2[:2] != 0, 0, chosen)),
+                         self.settling.eq(busy | ~fresh2 | (at != self.addr) | (at2 != self.addr))]
+        else:
+            m.d.comb += [self.rdata.eq(Mux(at[:2] != 0, 0, chosen)),
+                         self.settling.eq(busy | ~fresh | (at != self.addr))]
 
 
 class PioRegisters(wiring.Component):
@@ -248,4 +331,4 @@ class PioRegisters(wiring.Component):
         return m
 
 
-__all__ = ["MIRROR_WORDS", "READ_GROUP_WORDS", "RegisterFile", "PioRegisters", "mirrored"]
+__all__ = ["COMMIT_FANOUT", "MIRROR_WORDS", "READ_GROUP_WORDS", "RegisterFile", "PioRegisters", "mirrored"]

@@ -156,6 +156,7 @@ class RegMap:
             "fe_stages": hw.fe_stages,
             "fold": hw.fold,
             "read_stages": hw.read_stages,  # 1: a bus read answers a clock later (vpld_hw.gen.regfile)
+            "write_stages": hw.write_stages,  # 1: a bus write takes effect a clock later (vpld_hw.gen.regfile)
             "replicate": hw.replicate,  # copies of the folded core's select fields (vpld_hw.gen.fold)
             "latency": a.latency,
             "clocks_per_vector": a.clocks_per_vector,
