@@ -27,7 +27,7 @@ def test_arch_show_text_and_list(cli):
     assert "fe_stages 1, fold 26; LATENCY 8 clocks, 8 clock(s) per vector; CBS read back (AXI, Avalon) from a " \
            "LUT-RAM mirror" in " ".join(out.split())
     code, out, _ = cli("arch", "show", "charrec-f-52-78")  # and a staged register-file read
-    assert "Q8.7, fe_stages 8, fold 1, read_stages 1, write_stages 1, replicate 8; LATENCY 147 clocks" in " ".join(out.split())
+    assert "Q8.7, fe_stages 8, fold 1, read_stages 2, write_stages 1, replicate 8; LATENCY 147 clocks" in " ".join(out.split())
     code, out, _ = cli("arch", "list", "--json")
     assert code == 0 and len(json.loads(out)) == 15
 

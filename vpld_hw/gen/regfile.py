@@ -168,7 +168,8 @@ class RegisterFile(wiring.Component):
             wp, rp = mem.write_port(granularity=8), mem.read_port(domain="comb")
             rword, r_in_cbs = word, in_cbs  # the word the mirror reads
             if hw.read_stages == 2:  # read_stages = 2: from the address registered first (see _staged_read)
-                rword = Signal.like(word, name="cbs_read_word_q", reset_less=True)
+                # its own copy (preserve): else synthesis merges its low bits with a group's copy
+                rword = Signal.like(word, name="cbs_read_word_q", reset_less=True, attrs={"preserve": 1})
                 r_in_cbs = Signal(name="cbs_read_access_q", reset_less=True)
                 m.d.sync += [rword.eq(word), r_in_cbs.eq(in_cbs)]
             m.d.comb += [wp.addr.eq(w_word), wp.data.eq(w_data), rp.addr.eq(rword),
