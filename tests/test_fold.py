@@ -335,8 +335,11 @@ def test_replicated_select_copies_survive_synthesis(tmp_path):
     assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
     _, _, wide = signals(arch)
     copies = arch.hardware.fold * (arch.hardware.replicate - 1) * arch.muxes * wide
-    # (a few more: bits of the first copy Yosys would otherwise merge with one another)
-    assert copies <= a["ffs"] - b["ffs"] < copies + arch.hardware.fold * arch.muxes * wide
+    # Within one copy's bits either way: the kept copies change what Yosys does with the flip-flops
+    # around them (the first copy's bits, merged with one another or not). Measured: 102 for 96 copies,
+    # and 94 after a dead signal elsewhere was removed (2026-12-25); copies lost would give about 0.
+    first = arch.hardware.fold * arch.muxes * wide
+    assert copies - first < a["ffs"] - b["ffs"] < copies + first, (a["ffs"], b["ffs"], copies)
 
 
 @needs_cxx
