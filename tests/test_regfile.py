@@ -56,22 +56,23 @@ def _script(rm, rng, n):
     return ops
 
 
-def _run(arch, ops):
+def _clocked(dut, inputs, outputs, script):
+    """Simulate ``dut`` (under a reset input) one clock per script row ``(reset, *input values)``:
+    the ``outputs`` sampled in each clock, before its edge."""
     from amaranth.hdl import Module, ResetInserter, Signal
     from amaranth.sim import Simulator
 
-    rf = RegisterFile(regmap_mod.build(arch, "axi"))
     rst = Signal()
     m = Module()
-    m.submodules.rf = ResetInserter(rst)(rf)
+    m.submodules.dut = ResetInserter(rst)(dut)
     got = []
 
     async def bench(ctx):
-        for reset, addr, stb, we, wdata, wstrb in ops:
+        for reset, *values in script:
             ctx.set(rst, reset)
-            for s, v in ((rf.addr, addr), (rf.stb, stb), (rf.we, we), (rf.wdata, wdata), (rf.wstrb, wstrb)):
+            for s, v in zip(inputs, values):
                 ctx.set(s, v)
-            got.append((ctx.get(rf.rdata), ctx.get(rf.resp), ctx.get(rf.cbs), ctx.get(rf.settling)))
+            got.append(tuple(ctx.get(s) for s in outputs))
             await ctx.tick()
 
     sim = Simulator(m)
@@ -79,6 +80,11 @@ def _run(arch, ops):
     sim.add_testbench(bench)
     sim.run()
     return got
+
+
+def _run(arch, ops):
+    rf = RegisterFile(regmap_mod.build(arch, "axi"))
+    return _clocked(rf, (rf.addr, rf.stb, rf.we, rf.wdata, rf.wstrb), (rf.rdata, rf.resp, rf.cbs, rf.settling), ops)
 
 
 @pytest.mark.parametrize("name", ["hexapod-5-5", "nav2wd-oa-f"])
@@ -237,3 +243,38 @@ def test_staged_copies_survive_synthesis(tmp_path):
     g = READ_GROUP_WORDS.bit_length() - 1
     copies = (-(-arch.cbs_bits // COMMIT_FANOUT) - 1) + (groups - 1) * g  # beyond one of each
     assert copies >= 1 + g and copies <= a["ffs"] - b["ffs"] <= copies + g, (a["ffs"], b["ffs"], copies)
+
+
+def test_pio_commit_copies_are_the_one_edge_detector():
+    """PIO with ``write_stages = 1``: the commit's edge detector in one preserved copy per COMMIT_FANOUT
+    live-CBS bits (charrec-f-52-78: 15), and clock for clock the live CBS and ``commit`` are the single
+    detector's, over random conduit values with the commit level held, raised and dropped (resets too)."""
+    import re
+
+    from amaranth.back import rtlil
+
+    from vpld_hw.gen.regfile import COMMIT_FANOUT, PioRegisters
+
+    one = resolve("charrec-f-52-78")
+    one = replace(one, hardware=replace(one.hardware, write_stages=0))
+    copied = replace(one, hardware=replace(one.hardware, write_stages=1))
+    text = rtlil.convert(PioRegisters(regmap_mod.build(copied, "pio")))
+    copies = sorted({int(k) for k in re.findall(r"wire .*\\commit_last(\d+)\b", text)})
+    assert copies == list(range(-(-one.cbs_bits // COMMIT_FANOUT))) and len(copies) == 15
+    assert "preserve" in text
+
+    rng = np.random.default_rng(11)
+    level, script = 0, []
+    for _ in range(400):
+        if rng.random() < 0.3:
+            level ^= 1
+        cbs = int.from_bytes(rng.bytes(-(-one.cbs_bits // 8)), "little") & ((1 << one.cbs_bits) - 1)
+        script.append((int(rng.random() < 0.02), cbs, level))
+
+    def run(arch):
+        regs = PioRegisters(regmap_mod.build(arch, "pio"))
+        return _clocked(regs, (regs.pio_cbs, regs.pio_commit), (regs.cbs, regs.commit), script)
+
+    want, got = run(one), run(copied)
+    assert got == want
+    assert sum(c for _, c in want) > 20 and len({v for v, _ in want}) > 20  # the script commits, the CBS changes

@@ -109,7 +109,9 @@ class Hardware:
     register file's flip-flops, so it takes effect one clock later (reads wait for it, as for a
     settling core), and the commit in copies that each load a share of the live CBS: the commit's
     fan-out and the CBS write decode start at flip-flops instead of at the bus. LATENCY still
-    counts from the clock the written value is there; values are unchanged; PIO ignores it.
+    counts from the clock the written value is there; values are unchanged. A PIO design has no
+    register file to stage (its conduits are the PIO cores' registers): there it only copies the
+    commit's edge detector, each copy loading a share of the live CBS, and no clock changes.
     ``replicate`` (folded cores only, default 0 = off; 1 .. the signal's bits): register
     replication for the folded core's widest fan-outs (:mod:`vpld_hw.gen.fold`): each physical
     FAB's multiplexer select fields in ``replicate`` copies, each steering its own share of

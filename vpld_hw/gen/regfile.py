@@ -314,7 +314,13 @@ class RegisterFile(wiring.Component):
 
 class PioRegisters(wiring.Component):
     """PIO mode: the Altera PIO cores are the registers; the component only
-    keeps the live CBS, loaded on the rising edge of ``pio_commit``."""
+    keeps the live CBS, loaded on the rising edge of ``pio_commit``.
+
+    With ``[hardware] write_stages = 1`` the edge detector is copied, one flip-flop of the last level
+    per :data:`COMMIT_FANOUT` live-CBS bits (preserved), each copy's edge loading its share: the
+    conduits already come from the PIO cores' registers, so nothing is delayed (no clock, no
+    value changes), only the one strobe that loaded all 3,770 bits of charrec-f-52-78 is spread.
+    """
 
     def __init__(self, regmap: RegMap):
         self.regmap = regmap
@@ -323,12 +329,27 @@ class PioRegisters(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        last = Signal(name="commit_last")
-        live = Signal(self.regmap.arch.cbs_bits, name="cbs_live")
-        m.d.sync += last.eq(self.pio_commit)
-        m.d.comb += [self.commit.eq(self.pio_commit & ~last), self.cbs.eq(live)]
-        with m.If(self.commit):
-            m.d.sync += live.eq(self.pio_cbs)
+        a = self.regmap.arch
+        live = Signal(a.cbs_bits, name="cbs_live")
+        m.d.comb += self.cbs.eq(live)
+        if not a.hardware.write_stages:  # one edge detector (the Verilog the shipped figures were measured on)
+            last = Signal(name="commit_last")
+            m.d.sync += last.eq(self.pio_commit)
+            m.d.comb += self.commit.eq(self.pio_commit & ~last)
+            with m.If(self.commit):
+                m.d.sync += live.eq(self.pio_cbs)
+            return m
+        n_copies = -(-a.cbs_bits // COMMIT_FANOUT)
+        keep = {"preserve": 1} if n_copies > 1 else {}  # else synthesis merges them (see RegisterFile)
+        for k in range(n_copies):
+            last, edge = Signal(name=f"commit_last{k}", attrs=keep), Signal(name=f"commit_edge{k}")
+            m.d.sync += last.eq(self.pio_commit)
+            m.d.comb += edge.eq(self.pio_commit & ~last)
+            if k == 0:
+                m.d.comb += self.commit.eq(edge)
+            share = slice(k * COMMIT_FANOUT, min((k + 1) * COMMIT_FANOUT, a.cbs_bits))
+            with m.If(edge):
+                m.d.sync += live[share].eq(self.pio_cbs[share])
         return m
 
 
