@@ -330,15 +330,16 @@ class PioRegisters(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         a = self.regmap.arch
-        live = Signal(a.cbs_bits, name="cbs_live")
-        m.d.comb += self.cbs.eq(live)
-        if not a.hardware.write_stages:  # one edge detector (the Verilog the shipped figures were measured on)
+        if not a.hardware.write_stages:  # one edge detector (exactly the Verilog the shipped figures were measured on)
             last = Signal(name="commit_last")
+            live = Signal(a.cbs_bits, name="cbs_live")
             m.d.sync += last.eq(self.pio_commit)
-            m.d.comb += self.commit.eq(self.pio_commit & ~last)
+            m.d.comb += [self.commit.eq(self.pio_commit & ~last), self.cbs.eq(live)]
             with m.If(self.commit):
                 m.d.sync += live.eq(self.pio_cbs)
             return m
+        live = Signal(a.cbs_bits, name="cbs_live")
+        m.d.comb += self.cbs.eq(live)
         n_copies = -(-a.cbs_bits // COMMIT_FANOUT)
         keep = {"preserve": 1} if n_copies > 1 else {}  # else synthesis merges them (see RegisterFile)
         for k in range(n_copies):
