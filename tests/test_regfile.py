@@ -116,6 +116,18 @@ def test_mirrored_bus_top_proven(bus, read_stages, write_stages):
     assert rep["proven"] and p["target"] == bus, rep
 
 
+def test_pio_commit_copies_proven():
+    """The PIO top's bounded proof with the commit's edge detector copied (hexapod-10-5: 315 live-CBS
+    bits, two copies): the core sees exactly the CBS the conduits held at the commit (a copy loading
+    zeros instead is refuted, 2026-12-25)."""
+    from vpld_hw.formal.prove import prove
+
+    arch = resolve("hexapod-10-5")
+    rep = prove(replace(arch, hardware=replace(arch.hardware, write_stages=1)), core=False, buses=["pio"], cache=False)
+    (p,) = rep["proofs"]
+    assert rep["proven"] and p["target"] == "pio", rep
+
+
 def _held_script(rm, rng, n):
     """Like :func:`_script` over every register group (IN writes start the core's settling), each
     read held for 1-3 clocks (after a write up to LATENCY + 3) as a bus adapter holds an address while
