@@ -165,3 +165,22 @@ class Hooks:
 @pytest.fixture
 def hooks(tmp_path) -> Hooks:
     return Hooks(tmp_path / "hooks")
+
+
+@pytest.fixture
+def preserved_ffs(tmp_path):
+    """Synthesize Verilog ``text`` (top ``top``) as generated and with its ``preserve`` marks taken
+    off; returns the two flip-flop counts. Copies the marks keep (vpld_hw.gen.synth.keep_preserved)
+    are the difference: without the marks Yosys merges equal flip-flops back into one."""
+    from vpld_hw.gen import synth
+
+    def run(text: str, top: str) -> tuple[int, int]:
+        assert synth.preserves(text)
+        kept, plain = tmp_path / "kept.v", tmp_path / "plain.v"
+        kept.write_text(text)
+        plain.write_text(text.replace("(* preserve = 1 *)", ""))
+        a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
+        assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
+        return a["ffs"], b["ffs"]
+
+    return run

@@ -318,28 +318,22 @@ def test_replicated_core_checked_and_a_mutant_located():
     assert (d["layer"], d["fab"], d["field"]) == WHERE[fault.kind], d["message"]
 
 
-def test_replicated_select_copies_survive_synthesis(tmp_path):
+def test_replicated_select_copies_survive_synthesis(preserved_ffs):
     """Yosys merges equal flip-flops; the copies marked preserve are kept (vpld_hw.gen.synth.keep_preserved),
     so the estimate and the routing see them: without the mark the same Verilog loses the copies."""
-    from vpld_hw.gen import synth
     from vpld_hw.gen.emit import verilog
     from vpld_hw.gen.fold import signals
 
     arch = _arch(2, "arith21-clamp2", 2, replicate=4)
     top, text = verilog(arch, "axi")
-    assert synth.preserves(text)
-    kept, plain = tmp_path / "kept.v", tmp_path / "plain.v"
-    kept.write_text(text)
-    plain.write_text(text.replace("(* preserve = 1 *)", ""))
-    a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
-    assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
+    kept_ffs, plain_ffs = preserved_ffs(text, top)
     _, _, wide = signals(arch)
     copies = arch.hardware.fold * (arch.hardware.replicate - 1) * arch.muxes * wide
     # Within one copy's bits either way: the kept copies change what Yosys does with the flip-flops
     # around them (the first copy's bits, merged with one another or not). Measured: 102 for 96 copies,
     # and 94 after a dead signal elsewhere was removed (2026-12-25); copies lost would give about 0.
     first = arch.hardware.fold * arch.muxes * wide
-    assert copies - first < a["ffs"] - b["ffs"] < copies + first, (a["ffs"], b["ffs"], copies)
+    assert copies - first < kept_ffs - plain_ffs < copies + first, (kept_ffs, plain_ffs, copies)
 
 
 @needs_cxx

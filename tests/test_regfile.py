@@ -234,27 +234,21 @@ def test_staged_write_commits_in_one_copy_per_commit_fanout_bits():
     assert copies == list(range(-(-arch.cbs_bits // COMMIT_FANOUT))) and len(copies) == 15
 
 
-def test_staged_copies_survive_synthesis(tmp_path):
+def test_staged_copies_survive_synthesis(preserved_ffs):
     """The staged write's commit copies and the staged read's (``read_stages = 2``) address copies are
     marked preserve and kept apart through synthesis (vpld_hw.gen.synth.keep_preserved): without the mark
     the same Verilog loses them, merged back into one flip-flop each."""
-    from vpld_hw.gen import synth
     from vpld_hw.gen.emit import verilog
     from vpld_hw.gen.regfile import COMMIT_FANOUT, READ_GROUP_WORDS
 
     arch = _with_mirror("hexapod-20-5", True, read_stages=2, write_stages=1)
     rm = regmap_mod.build(arch, "axi")
     top, text = verilog(arch, "axi")
-    assert synth.preserves(text)
-    kept, plain = tmp_path / "kept.v", tmp_path / "plain.v"
-    kept.write_text(text)
-    plain.write_text(text.replace("(* preserve = 1 *)", ""))
-    a, b = (synth.estimate(p, top, flow="lut6", fallback=False) for p in (kept, plain))
-    assert a["ok"] and b["ok"], (a.get("error"), b.get("error"))
+    kept_ffs, plain_ffs = preserved_ffs(text, top)
     groups = len({(r.offset >> 2) // READ_GROUP_WORDS for r in rm.registers if r.group != "cbs"})
     g = READ_GROUP_WORDS.bit_length() - 1
     copies = (-(-arch.cbs_bits // COMMIT_FANOUT) - 1) + (groups - 1) * g  # beyond one of each
-    assert copies >= 1 + g and copies <= a["ffs"] - b["ffs"] <= copies + g, (a["ffs"], b["ffs"], copies)
+    assert copies >= 1 + g and copies <= kept_ffs - plain_ffs <= copies + g, (kept_ffs, plain_ffs, copies)
 
 
 def test_pio_commit_copies_are_the_one_edge_detector():
