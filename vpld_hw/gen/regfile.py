@@ -45,6 +45,12 @@ from .regmap import RESPONSES, RegMap
 
 READ_GROUP_WORDS = 16  # a staged read (read_stages = 1) registers one word of every 16 before choosing among them
 COMMIT_FANOUT = 256  # with write_stages: live-CBS bits each registered copy of the commit loads
+
+
+def commit_shares(cbs_bits: int) -> list[slice]:
+    """With write_stages: the live-CBS bits each copy of the commit loads, :data:`COMMIT_FANOUT` at a time
+    (the register file's registered commit and PIO's edge detector alike)."""
+    return [slice(lo, min(lo + COMMIT_FANOUT, cbs_bits)) for lo in range(0, cbs_bits, COMMIT_FANOUT)]
 MIRROR_WORDS = 64  # above this many CBS words (2,048 bits) the CBS is read back from a mirror (see the module)
 
 
@@ -138,7 +144,8 @@ class RegisterFile(wiring.Component):
             w_go = Signal(name="write_q")  # a reset drops the write it finds pending, as it would the shadow
             commit_now = Signal(name="commit_decoded")
             m.d.sync += [w_addr.eq(self.addr), w_data.eq(self.wdata), w_strb.eq(self.wstrb), w_go.eq(write)]
-            n_copies = -(-a.cbs_bits // COMMIT_FANOUT)
+            shares = commit_shares(a.cbs_bits)
+            n_copies = len(shares)
             # marked preserve (Quartus's "do not merge"; the P&R flow keeps them too, vpld_hw.gen.synth):
             # else synthesis merges the identical copies back into one
             copies = [Signal(name=f"commit_q{k}", attrs={"preserve": 1} if n_copies > 1 else {})
@@ -219,8 +226,7 @@ class RegisterFile(wiring.Component):
                         if word_bits(r) is not None:
                             with m.Case(r.offset >> 2):
                                 store(r)
-            for k, c in enumerate(copies):
-                share = slice(k * COMMIT_FANOUT, min((k + 1) * COMMIT_FANOUT, a.cbs_bits))
+            for c, share in zip(copies, shares):
                 with m.If(c):
                     m.d.sync += live[share].eq(shadow[share])
             with m.If(commit):
@@ -340,18 +346,17 @@ class PioRegisters(wiring.Component):
             return m
         live = Signal(a.cbs_bits, name="cbs_live")
         m.d.comb += self.cbs.eq(live)
-        n_copies = -(-a.cbs_bits // COMMIT_FANOUT)
-        keep = {"preserve": 1} if n_copies > 1 else {}  # else synthesis merges them (see RegisterFile)
-        for k in range(n_copies):
+        shares = commit_shares(a.cbs_bits)
+        keep = {"preserve": 1} if len(shares) > 1 else {}  # else synthesis merges them (see RegisterFile)
+        for k, share in enumerate(shares):
             last, edge = Signal(name=f"commit_last{k}", attrs=keep), Signal(name=f"commit_edge{k}")
             m.d.sync += last.eq(self.pio_commit)
             m.d.comb += edge.eq(self.pio_commit & ~last)
             if k == 0:
                 m.d.comb += self.commit.eq(edge)
-            share = slice(k * COMMIT_FANOUT, min((k + 1) * COMMIT_FANOUT, a.cbs_bits))
             with m.If(edge):
                 m.d.sync += live[share].eq(self.pio_cbs[share])
         return m
 
 
-__all__ = ["COMMIT_FANOUT", "MIRROR_WORDS", "READ_GROUP_WORDS", "RegisterFile", "PioRegisters", "mirrored"]
+__all__ = ["COMMIT_FANOUT", "commit_shares", "MIRROR_WORDS", "READ_GROUP_WORDS", "RegisterFile", "PioRegisters", "mirrored"]
